@@ -1,0 +1,67 @@
+// The acceleration structure users build once and query many times. Queries are const and
+// may be called from several threads at once on one Accel.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "hitscan/mesh.hpp"
+#include "hitscan/options.hpp"
+#include "hitscan/types.hpp"
+
+namespace hitscan {
+
+struct AccelStats {
+  std::string structure;
+  std::size_t triangles = 0;
+  std::size_t nodes = 0;   // 0 for structures without a stored tree
+  std::size_t leaves = 0;
+  std::size_t depth = 0;   // longest root-to-leaf path, the root counted as depth 1
+  std::size_t memory_bytes = 0;  // structure plus its triangle copy, not the Mesh itself
+  double build_seconds = 0;
+  /// Structure-specific figures (later: SAH cost, EPO, ...), by name.
+  std::map<std::string, double> extra;
+};
+
+class Structure;  // implementation detail (src/query/structure.hpp)
+
+class Accel {
+ public:
+  /// Builds the structure named in options over a copy of the mesh. Throws hitscan::Error for
+  /// an unknown structure name or an invalid option.
+  static Accel build(Mesh mesh, const BuildOptions& options = {});
+
+  /// Closest hit in (tmin, tmax) for every ray. Throws hitscan::Error on invalid rays
+  /// (NaN or infinite origins/directions, zero-length directions, NaN or negative tmin/tmax)
+  /// before writing anything.
+  void intersect(const RayBatchView& rays, const HitBatchView& hits,
+                 const QueryOptions& options = {}) const;
+  /// Any hit in (tmin, tmax): out[i] = 1 when ray i is blocked. Stops at the first hit found.
+  void occluded(const RayBatchView& rays, std::uint8_t* out, const QueryOptions& options = {}) const;
+  /// out[i] = 1 when the open segment p[i]..q[i] is unobstructed. p and q are count rows of
+  /// 3 floats. eps trims that fraction of the segment at each end (for points lying on a
+  /// surface); pairs with p == q are visible.
+  void visible(const float* p, const float* q, std::size_t count, float eps, std::uint8_t* out,
+               const QueryOptions& options = {}) const;
+
+  AccelStats stats() const;
+  const Mesh& mesh() const;
+
+  Accel(Accel&&) noexcept;
+  Accel& operator=(Accel&&) noexcept;
+  ~Accel();
+
+ private:
+  struct Impl;
+  explicit Accel(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+/// Names of every registered structure, in registry order.
+std::vector<std::string> structures();
+
+}  // namespace hitscan

@@ -1,0 +1,15 @@
+"""hitscan: fast ray casting against triangle meshes.
+
+    import hitscan
+    mesh = hitscan.load("scene.ply")
+    scene = hitscan.build(mesh, structure="bvh2.median")
+    hits = scene.intersect(origins, directions)          # hits.t, hits.prim, hits.u, hits.v
+    blocked = scene.occluded(origins, directions, tmax=dist)
+    seen = scene.visible(p, q)
+"""
+
+from ._core import HitscanError, __version__
+from .api import Hits, Mesh, Scene, build, structures
+from .io import load
+
+__all__ = ["HitscanError", "Hits", "Mesh", "Scene", "build", "load", "structures", "__version__"]

@@ -1,0 +1,242 @@
+"""The public Python API: meshes, building a scene, and the three batch queries.
+
+This layer checks shapes and dtypes and converts arrays to what the native core reads
+(float32 rows for rays, float32/float64 vertices, int32/int64/uint32 faces); the core checks
+values (NaN, infinities, index ranges, zero-length directions) and raises HitscanError.
+"""
+
+from __future__ import annotations
+
+import numbers
+from typing import Any
+
+import numpy as np
+
+from . import _core
+from ._core import HitscanError
+
+_FACE_DTYPES = (np.int32, np.int64, np.uint32)
+
+
+def structures() -> list[str]:
+    """Names of every registered structure, e.g. ["naive", "bvh2.median"]."""
+    return list(_core.structures())
+
+
+def _array(where: str, name: str, value: Any) -> np.ndarray:
+    try:
+        arr = np.asarray(value)
+    except Exception as exc:  # ragged lists and the like
+        raise HitscanError(f"{where}: {name} cannot be read as an array ({exc})") from None
+    if arr.dtype == np.bool_ or arr.dtype.kind not in "fiu":
+        raise HitscanError(f"{where}: {name} has dtype {arr.dtype}; expected a real number dtype")
+    return arr
+
+
+def _rows(where: str, name: str, value: Any, count: int | None = None) -> np.ndarray:
+    arr = _array(where, name, value)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise HitscanError(f"{where}: {name} has shape {arr.shape}; expected (N, 3)")
+    if count is not None and arr.shape[0] != count:
+        raise HitscanError(f"{where}: {name} has {arr.shape[0]} rows; expected {count} "
+                           "(one per ray)")
+    return arr
+
+
+def _ray_rows(where: str, name: str, value: Any, count: int | None = None) -> np.ndarray:
+    return np.ascontiguousarray(_rows(where, name, value, count), dtype=np.float32)
+
+
+def _interval_bound(where: str, name: str, value: Any, count: int) -> np.ndarray:
+    arr = _array(where, name, value)
+    if arr.ndim == 0:
+        return arr.astype(np.float32).reshape(1)
+    if arr.ndim != 1 or arr.shape[0] != count:
+        raise HitscanError(f"{where}: {name} has shape {arr.shape}; expected a scalar or "
+                           f"({count},) (one per ray)")
+    return np.ascontiguousarray(arr, dtype=np.float32)
+
+
+def _threads(where: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
+        raise HitscanError(f"{where}: threads = {value!r}; expected an integer >= 0 "
+                           "(0 = all cores)")
+    return int(value)
+
+
+class Mesh:
+    """A validated triangle mesh.
+
+    vertices: (V, 3) float32 or float64 (integers are converted); stored as float32.
+    faces: (F, 3) of any integer dtype, each index in [0, V).
+    Degenerate (zero-area) triangles are kept and never hit.
+    """
+
+    def __init__(self, vertices: Any, faces: Any, *, _where: str = "Mesh()"):
+        v = _rows(_where, "vertices", vertices)
+        if v.dtype not in (np.float32, np.float64):
+            v = v.astype(np.float64)
+        f = _array(_where, "faces", faces)
+        if f.dtype.kind not in "iu":
+            raise HitscanError(f"{_where}: faces has dtype {f.dtype}; expected an integer dtype")
+        if f.ndim != 2 or f.shape[1] != 3:
+            raise HitscanError(f"{_where}: faces has shape {f.shape}; expected (F, 3)")
+        if f.dtype not in _FACE_DTYPES:
+            if f.dtype == np.uint64 and f.size and int(f.max()) > np.iinfo(np.int64).max:
+                i = int(np.argmax(f))
+                raise HitscanError(f"{_where}: faces[{i // 3}, {i % 3}] = {int(f.max())} but "
+                                   f"vertices has {len(v)} rows; expected 0 <= index < {len(v)}")
+            f = f.astype(np.int64)
+        v = np.ascontiguousarray(v)
+        f = np.ascontiguousarray(f)
+        self._core = _core.Mesh(v, f)  # validates values; raises HitscanError
+        self.vertices = v
+        self.faces = f
+        self.vertices.flags.writeable = False
+        self.faces.flags.writeable = False
+
+    @property
+    def triangle_count(self) -> int:
+        return self._core.triangle_count
+
+    @property
+    def vertex_count(self) -> int:
+        return self._core.vertex_count
+
+    @property
+    def degenerate_count(self) -> int:
+        """Number of zero-area triangles (kept, never hit)."""
+        return self._core.degenerate_count
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """(2, 3) array: minimum and maximum corner of the bounding box."""
+        return np.array(self._core.bounds, dtype=np.float64)
+
+    def __repr__(self) -> str:
+        return f"hitscan.Mesh({self.vertex_count} vertices, {self.triangle_count} triangles)"
+
+
+def as_mesh(mesh: Any, faces: Any = None, where: str = "build()") -> Mesh:
+    """A Mesh from a Mesh, a trimesh.Trimesh, a file path, or vertices plus faces."""
+    if faces is not None:
+        return Mesh(mesh, faces, _where=where)
+    if isinstance(mesh, Mesh):
+        return mesh
+    if hasattr(mesh, "vertices") and hasattr(mesh, "faces"):  # trimesh.Trimesh and look-alikes
+        return Mesh(mesh.vertices, mesh.faces, _where=where)
+    if isinstance(mesh, (str, bytes)) or hasattr(mesh, "__fspath__"):
+        from .io import load
+        return load(mesh)
+    raise HitscanError(f"{where}: mesh is a {type(mesh).__name__}; expected a hitscan.Mesh, a "
+                       "trimesh.Trimesh, a file path, or vertices and faces arrays")
+
+
+class Hits:
+    """Closest-hit results, each an (N,) array: t (inf on a miss), prim (-1 on a miss), u, v.
+
+    Barycentrics: the hit point is (1 - u - v) * v0 + u * v1 + v * v2.
+    """
+
+    __slots__ = ("t", "prim", "u", "v")
+
+    def __init__(self, t: np.ndarray, prim: np.ndarray, u: np.ndarray, v: np.ndarray):
+        self.t, self.prim, self.u, self.v = t, prim, u, v
+
+    @property
+    def hit(self) -> np.ndarray:
+        """(N,) bool: True where the ray hit something."""
+        return self.prim >= 0
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def __repr__(self) -> str:
+        return f"hitscan.Hits({len(self)} rays, {int(self.hit.sum())} hits)"
+
+
+class Scene:
+    """A mesh with a built acceleration structure. Queries are thread-safe and release the GIL."""
+
+    def __init__(self, mesh: Mesh, structure: str, threads: int, max_leaf_size: int):
+        self.mesh = mesh
+        self.structure = structure
+        self.threads = threads
+        self._accel = _core.Accel.build(mesh._core, structure, threads, max_leaf_size)
+
+    def _rays(self, where: str, origins: Any, directions: Any, tmin: Any, tmax: Any):
+        o = _ray_rows(where, "origins", origins)
+        d = _ray_rows(where, "directions", directions, len(o))
+        return (o, d, _interval_bound(where, "tmin", tmin, len(o)),
+                _interval_bound(where, "tmax", tmax, len(o)))
+
+    def _query_threads(self, where: str, threads: Any) -> int:
+        return self.threads if threads is None else _threads(where, threads)
+
+    def intersect(self, origins: Any, directions: Any, tmin: Any = 0.0, tmax: Any = np.inf, *,
+                  threads: int | None = None) -> Hits:
+        """Closest hit of each ray in the open interval (tmin, tmax).
+
+        origins, directions: (N, 3); directions need not be unit length (t is measured in
+        units of each direction's length). tmin, tmax: scalars or (N,) arrays.
+        """
+        where = "intersect()"
+        rays = self._rays(where, origins, directions, tmin, tmax)
+        n = len(rays[0])
+        hits = Hits(np.empty(n, np.float32), np.empty(n, np.int32), np.empty(n, np.float32),
+                    np.empty(n, np.float32))
+        self._accel.intersect(*rays, hits.t, hits.prim, hits.u, hits.v,
+                              self._query_threads(where, threads))
+        return hits
+
+    def occluded(self, origins: Any, directions: Any, tmin: Any = 0.0, tmax: Any = np.inf, *,
+                 threads: int | None = None) -> np.ndarray:
+        """(N,) bool: True where something lies in (tmin, tmax) along the ray (shadow rays)."""
+        where = "occluded()"
+        rays = self._rays(where, origins, directions, tmin, tmax)
+        out = np.empty(len(rays[0]), np.bool_)
+        self._accel.occluded(*rays, out, self._query_threads(where, threads))
+        return out
+
+    def visible(self, p: Any, q: Any, *, eps: float = 1e-4, threads: int | None = None) -> np.ndarray:
+        """(N,) bool: True where the open segment from p[i] to q[i] is unobstructed.
+
+        eps trims that fraction of the segment at both ends, so that points lying on a
+        surface do not occlude themselves; eps=0 tests the whole open segment.
+        """
+        where = "visible()"
+        pp = _ray_rows(where, "p", p)
+        qq = _ray_rows(where, "q", q, len(pp))
+        if not isinstance(eps, numbers.Real) or not 0.0 <= float(eps) < 0.5:
+            raise HitscanError(f"{where}: eps = {eps!r}; expected 0 <= eps < 0.5")
+        out = np.empty(len(pp), np.bool_)
+        self._accel.visible(pp, qq, float(eps), out, self._query_threads(where, threads))
+        return out
+
+    def stats(self) -> dict:
+        """structure, triangles, nodes, leaves, depth, memory_bytes, build_seconds."""
+        return dict(self._accel.stats())
+
+    def __repr__(self) -> str:
+        return f"hitscan.Scene({self.structure!r}, {self.mesh.triangle_count} triangles)"
+
+
+def build(mesh: Any, faces: Any = None, *, structure: str = "bvh2.median", threads: int = 0,
+          max_leaf_size: int = 4) -> Scene:
+    """Build an acceleration structure.
+
+    mesh: a hitscan.Mesh, a trimesh.Trimesh, a file path, or (V, 3) vertices with faces.
+    structure: one of hitscan.structures().
+    threads: threads for the build and, by default, for queries (0 = all cores).
+    max_leaf_size: max triangles per leaf (1..65535); larger builds faster, traces slower.
+    """
+    where = "build()"
+    m = as_mesh(mesh, faces, where)
+    if not isinstance(structure, str):
+        raise HitscanError(f"{where}: structure = {structure!r}; expected a name from "
+                           f"hitscan.structures(): {', '.join(structures())}")
+    if (isinstance(max_leaf_size, bool) or not isinstance(max_leaf_size, numbers.Integral)
+            or not 1 <= max_leaf_size <= 65535):
+        raise HitscanError(f"{where}: max_leaf_size = {max_leaf_size!r}; expected an integer "
+                           "1 <= max_leaf_size <= 65535")
+    return Scene(m, structure, _threads(where, threads), int(max_leaf_size))

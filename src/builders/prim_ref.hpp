@@ -1,0 +1,35 @@
+// What builders see of a primitive: its box, centroid and id. Nothing else of the mesh.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "geometry/aabb.hpp"
+#include "geometry/triangle.hpp"
+
+namespace hitscan {
+
+struct PrimRef {
+  Aabb box;
+  Vec3f centroid;
+  std::uint32_t id;
+};
+
+/// Boxes of the mesh's triangles (degenerate ones included: they are stored, never hit).
+inline std::vector<Aabb> triangle_boxes(const Mesh& mesh) {
+  std::vector<Aabb> boxes(mesh.triangle_count());
+  const auto verts = mesh.vertices();
+  const auto faces = mesh.faces();
+  for (std::size_t i = 0; i < boxes.size(); ++i)
+    for (std::uint32_t v : faces[i]) boxes[i].extend(verts[v]);
+  return boxes;
+}
+
+inline std::vector<PrimRef> make_prim_refs(const std::vector<Aabb>& boxes) {
+  std::vector<PrimRef> refs(boxes.size());
+  for (std::size_t i = 0; i < boxes.size(); ++i)
+    refs[i] = {boxes[i], boxes[i].centroid(), static_cast<std::uint32_t>(i)};
+  return refs;
+}
+
+}  // namespace hitscan

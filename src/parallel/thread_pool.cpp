@@ -1,0 +1,119 @@
+#include "parallel/thread_pool.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <exception>
+#include <memory>
+
+namespace hitscan {
+
+ThreadPool& ThreadPool::global() {
+  static ThreadPool pool(std::max(1u, std::thread::hardware_concurrency()) - 1);
+  return pool;
+}
+
+unsigned resolve_threads(unsigned requested) {
+  const unsigned available = ThreadPool::global().max_threads();
+  return requested == 0 ? available : std::min(requested, available);
+}
+
+ThreadPool::ThreadPool(unsigned workers) {
+  for (unsigned i = 0; i < workers; ++i) workers_.emplace_back([this] { worker_loop(); });
+}
+
+ThreadPool::~ThreadPool() {
+  {
+    std::lock_guard lock(mutex_);
+    stopping_ = true;
+  }
+  wake_.notify_all();
+  for (auto& w : workers_) w.join();
+}
+
+void ThreadPool::worker_loop() {
+  for (;;) {
+    std::function<void()> task;
+    {
+      std::unique_lock lock(mutex_);
+      wake_.wait(lock, [this] { return stopping_ || !queue_.empty(); });
+      if (queue_.empty()) return;  // stopping and drained
+      task = std::move(queue_.front());
+      queue_.pop_front();
+    }
+    task();
+  }
+}
+
+void ThreadPool::submit(std::function<void()> task) {
+  {
+    std::lock_guard lock(mutex_);
+    queue_.push_back(std::move(task));
+  }
+  wake_.notify_one();
+}
+
+namespace {
+
+// Shared by the caller and the helpers of one parallel_for; helpers that start after the
+// work is gone find no chunk and leave, keeping the state alive through the shared_ptr.
+struct Job {
+  std::function<void(std::size_t, std::size_t)> body;
+  std::size_t count = 0, grain = 1, chunks = 0;
+  std::atomic<std::size_t> next{0};
+  std::atomic<std::size_t> done{0};
+  std::mutex mutex;
+  std::condition_variable finished;
+  std::exception_ptr error;
+
+  void work() {
+    for (;;) {
+      const std::size_t chunk = next.fetch_add(1);
+      if (chunk >= chunks) return;
+      try {
+        if (!error) body(chunk * grain, std::min(count, (chunk + 1) * grain));
+      } catch (...) {
+        std::lock_guard lock(mutex);
+        if (!error) error = std::current_exception();
+      }
+      if (done.fetch_add(1) + 1 == chunks) {
+        std::lock_guard lock(mutex);
+        finished.notify_all();
+      }
+    }
+  }
+};
+
+}  // namespace
+
+void ThreadPool::parallel_for(std::size_t count, std::size_t grain, unsigned threads,
+                              const std::function<void(std::size_t, std::size_t)>& body) {
+  if (count == 0) return;
+  grain = std::max<std::size_t>(grain, 1);
+  const std::size_t chunks = (count + grain - 1) / grain;
+  threads = std::min<unsigned>(threads == 0 ? max_threads() : std::min(threads, max_threads()),
+                               static_cast<unsigned>(std::min<std::size_t>(chunks, 1u << 16)));
+  if (threads <= 1) {
+    body(0, count);  // no job state, no locks: the common case for small batches
+    return;
+  }
+  auto job = std::make_shared<Job>();
+  job->body = body;
+  job->count = count;
+  job->grain = grain;
+  job->chunks = chunks;
+  for (unsigned i = 1; i < threads; ++i) submit([job] { job->work(); });
+  job->work();
+  {
+    std::unique_lock lock(job->mutex);
+    job->finished.wait(lock, [&] { return job->done.load() == job->chunks; });
+  }
+  if (job->error) std::rethrow_exception(job->error);
+}
+
+void ThreadPool::run_all(std::vector<std::function<void()>>& tasks, unsigned threads) {
+  parallel_for(tasks.size(), 1, threads, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) tasks[i]();
+  });
+}
+
+}  // namespace hitscan

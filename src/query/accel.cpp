@@ -1,0 +1,95 @@
+// Accel: owns the validated mesh and the chosen structure, and spreads batch queries over the
+// thread pool in chunks of rays (dynamic scheduling: rays cost very different amounts).
+#include "hitscan/accel.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <vector>
+
+#include "geometry/vec.hpp"
+#include "query/structure.hpp"
+#include "query/validate_input.hpp"
+
+namespace hitscan {
+
+struct Accel::Impl {
+  Mesh mesh;
+  std::unique_ptr<Structure> structure;
+  AccelStats stats;
+};
+
+namespace {
+// Rays per work item: large enough to amortise the atomic, small enough to balance load.
+constexpr std::size_t ray_grain = 256;
+}  // namespace
+
+Accel::Accel(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Accel::Accel(Accel&&) noexcept = default;
+Accel& Accel::operator=(Accel&&) noexcept = default;
+Accel::~Accel() = default;
+
+Accel Accel::build(Mesh mesh, const BuildOptions& options) {
+  validate_build_options(options, "build()");
+  const auto start = std::chrono::steady_clock::now();
+  auto impl = std::make_unique<Impl>();
+  impl->mesh = std::move(mesh);
+  for (const auto& entry : registry())
+    if (entry.name == options.structure)
+      impl->structure = entry.build(impl->mesh, options, ThreadPool::global());
+  const auto stop = std::chrono::steady_clock::now();
+
+  AccelStats& s = impl->stats;
+  s.structure = options.structure;
+  s.triangles = impl->mesh.triangle_count();
+  impl->structure->fill_stats(s);
+  s.build_seconds = std::chrono::duration<double>(stop - start).count();
+  return Accel(std::move(impl));
+}
+
+void Accel::intersect(const RayBatchView& rays, const HitBatchView& hits,
+                      const QueryOptions& options) const {
+  validate_rays(rays, "intersect()");
+  ThreadPool::global().parallel_for(
+      rays.count, ray_grain, options.threads,
+      [&](std::size_t begin, std::size_t end) { impl_->structure->intersect(rays, begin, end, hits); });
+}
+
+void Accel::occluded(const RayBatchView& rays, std::uint8_t* out, const QueryOptions& options) const {
+  validate_rays(rays, "occluded()");
+  ThreadPool::global().parallel_for(
+      rays.count, ray_grain, options.threads,
+      [&](std::size_t begin, std::size_t end) { impl_->structure->occluded(rays, begin, end, out); });
+}
+
+void Accel::visible(const float* p, const float* q, std::size_t count, float eps, std::uint8_t* out,
+                    const QueryOptions& options) const {
+  if (!(eps >= 0.0f && eps < 0.5f))
+    throw Error(ErrorCode::invalid_option,
+                "visible(): eps = " + format_number(eps) + "; expected 0 <= eps < 0.5");
+  // The segment p + t (q - p), t in (eps, 1 - eps). Coincident pairs see each other: they get
+  // an empty interval, which no triangle can occlude.
+  std::vector<float> directions(3 * count), tmax(count);
+  for (std::size_t i = 0; i < count; ++i) {
+    for (int k = 0; k < 3; ++k) {
+      if (!std::isfinite(p[3 * i + k]) || !std::isfinite(q[3 * i + k]))
+        throw Error(ErrorCode::non_finite,
+                    std::string("visible(): ") + (std::isfinite(p[3 * i + k]) ? "q[" : "p[") +
+                        std::to_string(i) + "] = " +
+                        format_point((std::isfinite(p[3 * i + k]) ? q : p) + 3 * i) +
+                        "; expected finite coordinates");
+      directions[3 * i + k] = q[3 * i + k] - p[3 * i + k];
+    }
+    const bool same = directions[3 * i] == 0.0f && directions[3 * i + 1] == 0.0f &&
+                      directions[3 * i + 2] == 0.0f;
+    if (same) directions[3 * i] = 1.0f;
+    tmax[i] = same ? 0.0f : 1.0f - eps;
+  }
+  const RayBatchView rays{p, directions.data(), &eps, 0, tmax.data(), 1, count};
+  occluded(rays, out, options);
+  for (std::size_t i = 0; i < count; ++i) out[i] = out[i] ? 0 : 1;
+}
+
+AccelStats Accel::stats() const { return impl_->stats; }
+const Mesh& Accel::mesh() const { return impl_->mesh; }
+
+}  // namespace hitscan

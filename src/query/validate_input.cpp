@@ -1,0 +1,80 @@
+#include "query/validate_input.hpp"
+
+#include <cmath>
+#include <cstdio>
+
+#include "query/structure.hpp"
+
+namespace hitscan {
+
+std::string format_number(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.9g", x);
+  return buf;
+}
+
+std::string format_point(const float* p) {
+  return "(" + format_number(p[0]) + ", " + format_number(p[1]) + ", " + format_number(p[2]) + ")";
+}
+
+namespace {
+
+[[noreturn]] void fail(ErrorCode code, const char* where, const std::string& what) {
+  throw Error(code, std::string(where) + ": " + what);
+}
+
+void check_rows_finite(const float* rows, std::size_t count, const char* where, const char* name) {
+  for (std::size_t i = 0; i < count; ++i) {
+    const float* p = rows + 3 * i;
+    if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
+      fail(ErrorCode::non_finite, where,
+           std::string(name) + "[" + std::to_string(i) + "] = " + format_point(p) +
+               "; expected finite coordinates");
+  }
+}
+
+void check_interval_bound(const float* values, std::size_t stride, std::size_t count,
+                          const char* where, const char* name) {
+  const std::size_t n = stride == 0 ? 1 : count;
+  for (std::size_t i = 0; i < n; ++i) {
+    const float x = values[i * stride];
+    if (std::isnan(x) || x < 0.0f)
+      fail(ErrorCode::invalid_ray, where,
+           std::string(name) + (stride == 0 ? "" : "[" + std::to_string(i) + "]") + " = " +
+               format_number(x) + "; expected a number >= 0 (inf allowed)");
+  }
+}
+
+}  // namespace
+
+void validate_rays(const RayBatchView& rays, const char* where) {
+  if (rays.count == 0) return;
+  check_rows_finite(rays.origins, rays.count, where, "origins");
+  check_rows_finite(rays.directions, rays.count, where, "directions");
+  for (std::size_t i = 0; i < rays.count; ++i) {
+    const float* d = rays.directions + 3 * i;
+    if (d[0] == 0.0f && d[1] == 0.0f && d[2] == 0.0f)
+      fail(ErrorCode::invalid_ray, where,
+           "directions[" + std::to_string(i) + "] = (0, 0, 0); expected a nonzero direction");
+  }
+  check_interval_bound(rays.tmin, rays.tmin_stride, rays.count, where, "tmin");
+  check_interval_bound(rays.tmax, rays.tmax_stride, rays.count, where, "tmax");
+}
+
+void validate_build_options(const BuildOptions& options, const char* where) {
+  bool known = false;
+  std::string names;
+  for (const auto& e : registry()) {
+    known = known || e.name == options.structure;
+    names += (names.empty() ? "" : ", ") + e.name;
+  }
+  if (!known)
+    fail(ErrorCode::unknown_structure, where,
+         "structure = '" + options.structure + "' is not registered; expected one of: " + names);
+  if (options.max_leaf_size < 1 || options.max_leaf_size > 65535)
+    fail(ErrorCode::invalid_option, where,
+         "max_leaf_size = " + std::to_string(options.max_leaf_size) +
+             "; expected 1 <= max_leaf_size <= 65535");
+}
+
+}  // namespace hitscan

@@ -1,0 +1,17 @@
+// The reference: every ray against every triangle, in id order.
+#pragma once
+
+#include <span>
+
+#include "traversal/hit_policy.hpp"
+
+namespace hitscan {
+
+template <typename Policy>
+void trace_naive(std::span<const Triangle> tris, RayQuery& q) {
+  const WatertightRay wr = WatertightRay::make(q.org, q.dir);
+  for (std::size_t i = 0; i < tris.size(); ++i)
+    if (test_triangle<Policy>(wr, tris[i], static_cast<std::uint32_t>(i), q)) return;
+}
+
+}  // namespace hitscan
