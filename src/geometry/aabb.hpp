@@ -49,16 +49,18 @@ struct BoxRay {
   }
 };
 
-/// Slab test against [tmin, tmax]; returns the entry distance, or +inf when the box is missed.
-HITSCAN_INLINE float intersect_box(const BoxRay& r, const Aabb& b, float tmin, float tmax) {
+/// Slab test against [tmin, tmax]: true when the ray crosses the box there; t_near is then the
+/// entry distance (clamped to tmin).
+HITSCAN_INLINE bool intersect_box(const BoxRay& r, const Aabb& b, float tmin, float tmax,
+                                  float& t_near) {
   const float tx0 = (b.lo.x - r.org.x) * r.inv_dir.x, tx1 = (b.hi.x - r.org.x) * r.inv_dir.x;
   const float ty0 = (b.lo.y - r.org.y) * r.inv_dir.y, ty1 = (b.hi.y - r.org.y) * r.inv_dir.y;
   const float tz0 = (b.lo.z - r.org.z) * r.inv_dir.z, tz1 = (b.hi.z - r.org.z) * r.inv_dir.z;
-  const float t_near = std::max(std::max(std::min(tx0, tx1), std::min(ty0, ty1)),
+  t_near = std::max(std::max(std::min(tx0, tx1), std::min(ty0, ty1)),
                                 std::max(std::min(tz0, tz1), tmin));
   const float t_far = std::min(std::min(std::max(tx0, tx1), std::max(ty0, ty1)),
                                std::max(tz0, tz1)) * robust_far_scale;
-  return (t_near <= std::min(t_far, tmax)) ? t_near : std::numeric_limits<float>::infinity();
+  return t_near <= std::min(t_far, tmax);
 }
 
 }  // namespace hitscan

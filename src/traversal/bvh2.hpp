@@ -28,7 +28,8 @@ void trace_bvh2(const Bvh2& bvh, std::span<const Triangle> tris, RayQuery& q) {
   std::uint32_t current = 0;
   for (;;) {
     const Bvh2Node& n = nodes[current];
-    if (intersect_box(br, n.box, q.tmin, q.tmax) <= q.tmax) {
+    float t_near;
+    if (intersect_box(br, n.box, q.tmin, q.tmax, t_near)) {
       if (!n.is_leaf()) {
         const bool far_first = negative[n.axis];  // the left child has the smaller centroids
         stack[top++] = far_first ? current + 1 : n.index;
