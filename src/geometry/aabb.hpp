@@ -34,33 +34,35 @@ struct Aabb {
 /// 1 + 2 * gamma(3) with gamma(n) = n*eps / (1 - n*eps), eps = 2^-24 (Ize 2013).
 inline constexpr float robust_far_scale = 1.0f + 2.0f * (3.0f * 0x1p-24f) / (1.0f - 3.0f * 0x1p-24f);
 
-/// Per-ray data for the slab test. A zero direction component gets a huge finite inverse of
-/// the right sign instead of infinity, so that 0 * inf never produces a NaN.
+/// Per-ray data for the slab test. A zero direction component gives an infinite inverse; the
+/// 0 * inf = NaN of an origin lying exactly on a slab plane is then dropped by the NaN-ignoring
+/// comparisons below, which counts the ray as inside that slab (conservative, never a hole).
 struct BoxRay {
   Vec3f org;
   Vec3f inv_dir;
+  bool negative[3];  // sign bit of the direction: picks the near and far planes per axis
 
   static BoxRay make(Vec3f org, Vec3f dir) {
-    auto safe_inverse = [](float d) {
-      constexpr float tiny = 1e-30f;
-      return std::abs(d) < tiny ? std::copysign(1.0f / tiny, d) : 1.0f / d;
-    };
-    return {org, {safe_inverse(dir.x), safe_inverse(dir.y), safe_inverse(dir.z)}};
+    return {org,
+            {1.0f / dir.x, 1.0f / dir.y, 1.0f / dir.z},
+            {std::signbit(dir.x), std::signbit(dir.y), std::signbit(dir.z)}};
   }
 };
 
 /// Slab test against [tmin, tmax]: true when the ray crosses the box there; t_near is then the
-/// entry distance (clamped to tmin).
+/// entry distance (clamped to tmin). Written as "x > t ? x : t" so that a NaN x is ignored.
 HITSCAN_INLINE bool intersect_box(const BoxRay& r, const Aabb& b, float tmin, float tmax,
                                   float& t_near) {
-  const float tx0 = (b.lo.x - r.org.x) * r.inv_dir.x, tx1 = (b.hi.x - r.org.x) * r.inv_dir.x;
-  const float ty0 = (b.lo.y - r.org.y) * r.inv_dir.y, ty1 = (b.hi.y - r.org.y) * r.inv_dir.y;
-  const float tz0 = (b.lo.z - r.org.z) * r.inv_dir.z, tz1 = (b.hi.z - r.org.z) * r.inv_dir.z;
-  t_near = std::max(std::max(std::min(tx0, tx1), std::min(ty0, ty1)),
-                                std::max(std::min(tz0, tz1), tmin));
-  const float t_far = std::min(std::min(std::max(tx0, tx1), std::max(ty0, ty1)),
-                               std::max(tz0, tz1)) * robust_far_scale;
-  return t_near <= std::min(t_far, tmax);
+  float t0 = tmin, t1 = tmax;
+  for (int axis = 0; axis < 3; ++axis) {
+    const float lo = b.lo[axis], hi = b.hi[axis], o = r.org[axis], inv = r.inv_dir[axis];
+    const float near = ((r.negative[axis] ? hi : lo) - o) * inv;
+    const float far = ((r.negative[axis] ? lo : hi) - o) * inv * robust_far_scale;
+    t0 = near > t0 ? near : t0;
+    t1 = far < t1 ? far : t1;
+  }
+  t_near = t0;
+  return t0 <= t1;
 }
 
 }  // namespace hitscan
