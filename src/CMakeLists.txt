@@ -14,3 +14,18 @@ target_include_directories(hitscan
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 find_package(Threads REQUIRED)
 target_link_libraries(hitscan PUBLIC Threads::Threads PRIVATE hitscan_warnings)
+
+# find_package(hitscan) for C++ embedders (not part of the Python wheel).
+if(NOT HITSCAN_BUILD_PYTHON)
+  include(GNUInstallDirs)
+  include(CMakePackageConfigHelpers)
+  install(TARGETS hitscan hitscan_warnings EXPORT hitscanTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+  install(DIRECTORY ${PROJECT_SOURCE_DIR}/include/hitscan DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  install(EXPORT hitscanTargets NAMESPACE hitscan:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/hitscan)
+  configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/hitscanConfig.cmake.in
+    ${CMAKE_CURRENT_BINARY_DIR}/hitscanConfig.cmake INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/hitscan)
+  write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/hitscanConfigVersion.cmake
+    COMPATIBILITY SameMinorVersion)
+  install(FILES ${CMAKE_CURRENT_BINARY_DIR}/hitscanConfig.cmake
+    ${CMAKE_CURRENT_BINARY_DIR}/hitscanConfigVersion.cmake DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/hitscan)
+endif()
