@@ -5,10 +5,27 @@
 #include <exception>
 #include <memory>
 
+#if defined(__linux__)
+#include <sched.h>
+#endif
+
 namespace hitscan {
 
+namespace {
+
+// The CPUs this process may run on (taskset, cgroups), not merely those the machine has.
+unsigned usable_cpus() {
+#if defined(__linux__)
+  cpu_set_t set;
+  if (sched_getaffinity(0, sizeof set, &set) == 0) return std::max(1, CPU_COUNT(&set));
+#endif
+  return std::max(1u, std::thread::hardware_concurrency());
+}
+
+}  // namespace
+
 ThreadPool& ThreadPool::global() {
-  static ThreadPool pool(std::max(1u, std::thread::hardware_concurrency()) - 1);
+  static ThreadPool pool(usable_cpus() - 1);
   return pool;
 }
 

@@ -17,7 +17,7 @@ namespace hitscan {
 
 class ThreadPool {
  public:
-  /// The process-wide pool, with hardware_concurrency() - 1 workers (the caller is the last).
+  /// The process-wide pool: one worker per usable CPU but one (the caller is the last).
   static ThreadPool& global();
 
   explicit ThreadPool(unsigned workers);
