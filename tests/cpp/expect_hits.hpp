@@ -1,0 +1,210 @@
+// Tie-aware comparison of a candidate structure against the naive reference on the same rays.
+//
+// Every structure runs the same watertight triangle test on the same float triangles
+// (geometry/triangle.hpp), so one (ray, triangle) pair yields bit-identical t, u, v wherever it
+// is evaluated. The rules, per ray:
+//   - hit/miss must agree; a miss reports t = +inf, prim = -1, u = v = 0; a hit lies in the
+//     open interval (tmin, tmax);
+//   - same primitive as naive: t, u and v bitwise equal;
+//   - a different primitive is accepted only as a tie, proven by re-intersecting the
+//     candidate's triangle with the same ray: it must hit at exactly the candidate's t, u, v,
+//     and that t must be
+//       * an exact tie: bitwise equal to naive's t (naive keeps the lowest id among these), or
+//       * a near tie: at least naive's t (naive's is the minimum over all triangles) and at
+//         most kNearTieTol * (t + (|o| + |o + t d|) / |d|) above it (max norms), i.e. within a
+//         few float ulps of the coordinates involved, measured in units of t.
+// Near ties are real and expected: a BVH culls a box whose float entry distance exceeds the
+// closest hit found so far, and where several triangles are crossed at the same point (shared
+// edges, coplanar overlaps) the float t of a triangle inside such a box can lie an ulp or two
+// below that entry distance. The candidate then keeps a hit an ulp or two farther than naive's.
+// The tolerance only admits such rounding ties; it never admits a wrong hit/miss, a hit closer
+// than naive's, or a triangle that the ray does not hit at the reported t.
+#pragma once
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <limits>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "geometry/triangle.hpp"
+#include "hitscan/accel.hpp"
+#include "scenes.hpp"
+
+namespace hitscan::test {
+
+/// Near-tie tolerance, relative to the magnitudes of t and of the coordinates involved
+/// (1e-6 is about 8 float ulps).
+inline constexpr float kNearTieTol = 1e-6f;
+
+inline float max_abs(Vec3f v) { return std::max({std::abs(v.x), std::abs(v.y), std::abs(v.z)}); }
+
+/// The near-tie allowance for a ray hitting at t, in units of t.
+inline float near_tie_allowance(Vec3f o, Vec3f d, float t) {
+  const Vec3f p{o.x + t * d.x, o.y + t * d.y, o.z + t * d.z};
+  return kNearTieTol * (t + (max_abs(o) + max_abs(p)) / max_abs(d));
+}
+
+/// Owning storage for closest-hit results.
+struct Hits {
+  std::vector<float> t, u, v;
+  std::vector<std::int32_t> prim;
+
+  explicit Hits(std::size_t n = 0)
+      : t(n, -1.0f), u(n, -1.0f), v(n, -1.0f), prim(n, -2) {}  // poison: must be overwritten
+  std::size_t size() const { return t.size(); }
+  HitBatchView view() { return {t.data(), prim.data(), u.data(), v.data()}; }
+  bool found(std::size_t i) const { return prim[i] != invalid_prim; }
+};
+
+inline Hits intersect(const Accel& accel, const RayBatchView& rays, QueryOptions options = {}) {
+  Hits hits(rays.count);
+  accel.intersect(rays, hits.view(), options);
+  return hits;
+}
+
+inline std::vector<std::uint8_t> occluded(const Accel& accel, const RayBatchView& rays,
+                                          QueryOptions options = {}) {
+  std::vector<std::uint8_t> out(rays.count, 7);  // poison
+  accel.occluded(rays, out.data(), options);
+  return out;
+}
+
+/// Bitwise equality (so +0 and -0 differ, and NaN never slips through as "equal").
+inline bool same_bits(float a, float b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+
+inline std::string describe_ray(const RayBatchView& rays, std::size_t i) {
+  std::ostringstream s;
+  s.precision(9);
+  const Vec3f o = rays.origin(i), d = rays.direction(i);
+  s << "ray " << i << ": org (" << o.x << ", " << o.y << ", " << o.z << ") dir (" << d.x << ", "
+    << d.y << ", " << d.z << ") t in (" << rays.t_min(i) << ", " << rays.t_max(i) << ")";
+  return s.str();
+}
+
+/// Compares candidate against reference (naive) results for the same rays over `mesh`.
+/// Reports the first `max_reports` mismatching rays with details.
+inline ::testing::AssertionResult hits_match(const Mesh& mesh, const RayBatchView& rays,
+                                             const Hits& reference, const Hits& candidate,
+                                             std::size_t max_reports = 5) {
+  if (reference.size() != rays.count || candidate.size() != rays.count)
+    return ::testing::AssertionFailure() << "result sizes differ from the ray count";
+  const std::vector<Triangle> tris = make_triangles(mesh);
+  std::ostringstream out;
+  out.precision(9);
+  std::size_t bad = 0, ties = 0, near_ties = 0;
+  float max_gap = 0;
+  for (std::size_t i = 0; i < rays.count; ++i) {
+    std::string why;
+    const bool rf = reference.found(i), cf = candidate.found(i);
+    const std::int32_t cp = candidate.prim[i];
+    if (cp < invalid_prim || cp >= static_cast<std::int32_t>(tris.size())) {
+      why = "candidate prim id out of range";
+    } else if (rf != cf) {
+      why = rf ? "candidate missed" : "candidate hit where naive missed";
+    } else if (!cf) {
+      if (candidate.t[i] != std::numeric_limits<float>::infinity() || candidate.u[i] != 0.0f ||
+          candidate.v[i] != 0.0f)
+        why = "miss without t = inf, u = v = 0";
+    } else if (!(candidate.t[i] > rays.t_min(i) && candidate.t[i] < rays.t_max(i))) {
+      why = "hit outside the open interval (tmin, tmax)";
+    } else if (cp == reference.prim[i]) {
+      if (!same_bits(candidate.t[i], reference.t[i]) ||
+          !same_bits(candidate.u[i], reference.u[i]) || !same_bits(candidate.v[i], reference.v[i]))
+        why = "same prim but t, u, v not bitwise equal";
+    } else {
+      // Claimed tie: the candidate's triangle must really be hit at the candidate's t.
+      const WatertightRay wr = WatertightRay::make(rays.origin(i), rays.direction(i));
+      TriangleHit h{};
+      const float tc = candidate.t[i], tn = reference.t[i];
+      if (!intersect_triangle(wr, tris[std::size_t(cp)], rays.t_min(i), rays.t_max(i), h)) {
+        why = "different prim, and the candidate's triangle is not hit by this ray";
+      } else if (!same_bits(h.t, tc) || !same_bits(h.u, candidate.u[i]) ||
+                 !same_bits(h.v, candidate.v[i])) {
+        std::ostringstream w;
+        w.precision(9);
+        w << "different prim, and its re-intersection gives t " << h.t << " u " << h.u << " v "
+          << h.v << ", not the reported values";
+        why = w.str();
+      } else if (same_bits(tc, tn)) {
+        ++ties;
+      } else if (tc < tn) {
+        why = "candidate hit closer than naive's closest hit";
+      } else if (const float allowed = near_tie_allowance(rays.origin(i), rays.direction(i), tn);
+                 tc - tn > allowed) {
+        std::ostringstream w;
+        w.precision(3);
+        w << "different prim farther than naive's (gap " << (tc - tn) / allowed
+          << " x the near-tie allowance)";
+        why = w.str();
+      } else {
+        ++near_ties;
+        max_gap = std::max(max_gap, (tc - tn) / allowed);
+      }
+    }
+    if (why.empty()) continue;
+    if (++bad <= max_reports) {
+      out << "\n  " << describe_ray(rays, i) << "\n    " << why << ": naive prim "
+          << reference.prim[i] << " t " << reference.t[i] << " u " << reference.u[i] << " v "
+          << reference.v[i] << " | candidate prim " << candidate.prim[i] << " t "
+          << candidate.t[i] << " u " << candidate.u[i] << " v " << candidate.v[i];
+    }
+  }
+  if (std::getenv("HITSCAN_TEST_VERBOSE"))
+    std::fprintf(stderr, "hits_match: %zu rays, %zu exact ties, %zu near ties (max gap %g x allowance)\n",
+                 rays.count, ties, near_ties, double(max_gap));
+  if (bad == 0) return ::testing::AssertionSuccess() << ties << " exact ties";
+  return ::testing::AssertionFailure() << bad << " of " << rays.count << " rays differ from naive ("
+                                       << ties << " exact and " << near_ties
+                                       << " near ties accepted); first ones:" << out.str();
+}
+
+/// occluded must be exactly "naive found a closest hit in the interval".
+inline ::testing::AssertionResult occluded_match(const RayBatchView& rays, const Hits& reference,
+                                                 const std::vector<std::uint8_t>& candidate,
+                                                 std::size_t max_reports = 5) {
+  std::ostringstream out;
+  std::size_t bad = 0;
+  for (std::size_t i = 0; i < rays.count; ++i) {
+    const std::uint8_t expected = reference.found(i) ? 1 : 0;
+    if (candidate[i] == expected) continue;
+    if (++bad <= max_reports)
+      out << "\n  " << describe_ray(rays, i) << "\n    occluded = " << int(candidate[i])
+          << " but naive " << (expected ? "hits prim " + std::to_string(reference.prim[i])
+                                        : std::string("misses"));
+  }
+  if (bad == 0) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << bad << " of " << rays.count
+                                       << " occluded answers differ from naive; first ones:"
+                                       << out.str();
+}
+
+/// Bitwise equality of two result sets (e.g. threads=1 vs threads=0).
+inline ::testing::AssertionResult identical(const Hits& a, const Hits& b) {
+  if (a.size() != b.size()) return ::testing::AssertionFailure() << "sizes differ";
+  for (std::size_t i = 0; i < a.size(); ++i)
+    if (a.prim[i] != b.prim[i] || !same_bits(a.t[i], b.t[i]) || !same_bits(a.u[i], b.u[i]) ||
+        !same_bits(a.v[i], b.v[i]))
+      return ::testing::AssertionFailure()
+             << "ray " << i << ": prim " << a.prim[i] << " t " << a.t[i] << " vs prim "
+             << b.prim[i] << " t " << b.t[i];
+  return ::testing::AssertionSuccess();
+}
+
+/// Test-name suffix for a structure parameter ("bvh2.median" -> "bvh2_median").
+inline std::string structure_test_name(const ::testing::TestParamInfo<std::string>& info) {
+  std::string n = info.param;
+  for (char& c : n)
+    if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+  return n;
+}
+
+}  // namespace hitscan::test
