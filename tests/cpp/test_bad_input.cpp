@@ -1,0 +1,255 @@
+// Every bad input gives the right ErrorCode and a message naming the function, the argument
+// and the index; nothing is written on a rejected query; and the Accel answers exactly as
+// before after each error.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdint>
+#include <functional>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "expect_hits.hpp"
+#include "hitscan/accel.hpp"
+#include "hitscan/error.hpp"
+#include "hitscan/mesh.hpp"
+#include "scenes.hpp"
+
+namespace hitscan::test {
+namespace {
+
+const float fnan = std::numeric_limits<float>::quiet_NaN();
+const double dnan = std::numeric_limits<double>::quiet_NaN();
+
+// Runs f, which must throw hitscan::Error with `code` and a message containing every needle.
+void expect_error(const std::function<void()>& f, ErrorCode code,
+                  std::initializer_list<std::string> needles) {
+  try {
+    f();
+    ADD_FAILURE() << "no hitscan::Error thrown";
+  } catch (const Error& e) {
+    EXPECT_EQ(static_cast<int>(e.code()), static_cast<int>(code)) << e.what();
+    for (const std::string& n : needles)
+      EXPECT_NE(std::string(e.what()).find(n), std::string::npos)
+          << "message \"" << e.what() << "\" lacks \"" << n << "\"";
+    // hitscan::Error is a std::invalid_argument (bindings map it to ValueError).
+    EXPECT_NE(dynamic_cast<const std::invalid_argument*>(&e), nullptr);
+  }
+}
+
+// Two triangles, four vertices: the rows the index tests point into.
+template <typename Real>
+std::vector<Real> quad_vertices() {
+  return {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0};
+}
+template <typename Index>
+std::vector<Index> quad_faces() {
+  return {0, 1, 2, 0, 2, 3};
+}
+
+template <typename Real>
+class BadVertices : public testing::Test {};
+using RealTypes = testing::Types<float, double>;
+TYPED_TEST_SUITE(BadVertices, RealTypes);
+
+TYPED_TEST(BadVertices, NonFiniteCoordinates) {
+  using Real = TypeParam;
+  const auto faces = quad_faces<std::int32_t>();
+  for (Real bad : {std::numeric_limits<Real>::quiet_NaN(), std::numeric_limits<Real>::infinity(),
+                   -std::numeric_limits<Real>::infinity()}) {
+    auto verts = quad_vertices<Real>();
+    verts[1] = bad;  // vertices[0, 1]
+    expect_error([&] { Mesh::from_arrays(verts.data(), 4, faces.data(), 2, "load()"); },
+                 ErrorCode::non_finite, {"load(): ", "vertices[0, 1]"});
+    verts = quad_vertices<Real>();
+    verts[3 * 3 + 2] = bad;  // vertices[3, 2]
+    expect_error([&] { Mesh::from_arrays(verts.data(), 4, faces.data(), 2); },
+                 ErrorCode::non_finite, {"vertices[3, 2]"});
+  }
+}
+
+TEST(BadMesh, DoubleTooLargeForFloat) {
+  const auto faces = quad_faces<std::int32_t>();
+  for (double big : {1e300, -1e39, 3.5e38}) {
+    auto verts = quad_vertices<double>();
+    verts[5] = big;  // vertices[1, 2]
+    expect_error([&] { Mesh::from_arrays(verts.data(), 4, faces.data(), 2); },
+                 ErrorCode::non_finite, {"vertices[1, 2]", "float32"});
+  }
+  // The largest float is fine.
+  auto verts = quad_vertices<double>();
+  verts[5] = double(std::numeric_limits<float>::max());
+  EXPECT_NO_THROW(Mesh::from_arrays(verts.data(), 4, faces.data(), 2));
+}
+
+template <typename Index>
+class BadIndices : public testing::Test {};
+using IndexTypes = testing::Types<std::int32_t, std::int64_t, std::uint32_t>;
+TYPED_TEST_SUITE(BadIndices, IndexTypes);
+
+TYPED_TEST(BadIndices, OutOfRange) {
+  using Index = TypeParam;
+  const auto verts = quad_vertices<float>();
+  std::vector<Index> bad_values{Index(4), Index(1000), std::numeric_limits<Index>::max()};
+  if constexpr (std::is_signed_v<Index>) {
+    bad_values.push_back(Index(-1));
+    bad_values.push_back(std::numeric_limits<Index>::min());
+  }
+  for (Index bad : bad_values) {
+    SCOPED_TRACE(std::to_string(bad));
+    auto faces = quad_faces<Index>();
+    faces[5] = bad;  // faces[1, 2]
+    expect_error([&] { Mesh::from_arrays(verts.data(), 4, faces.data(), 2, "build()"); },
+                 ErrorCode::index_out_of_range,
+                 {"build(): ", "faces[1, 2]", std::to_string(bad), "4"});
+  }
+  // Every valid index type gives the same mesh.
+  const auto faces = quad_faces<Index>();
+  const Mesh m = Mesh::from_arrays(verts.data(), 4, faces.data(), 2);
+  EXPECT_EQ(m.faces()[1][2], 3u);
+}
+
+TEST(BadMesh, Empty) {
+  const auto verts = quad_vertices<float>();
+  const auto faces = quad_faces<std::int32_t>();
+  expect_error([&] { Mesh::from_arrays(verts.data(), 0, faces.data(), 2); }, ErrorCode::empty_mesh,
+               {"0 vertices"});
+  expect_error([&] { Mesh::from_arrays(verts.data(), 4, faces.data(), 0); }, ErrorCode::empty_mesh,
+               {"0 faces"});
+  expect_error([&] { Mesh::from_arrays<float, std::int32_t>(nullptr, 0, nullptr, 0); },
+               ErrorCode::empty_mesh, {"0 vertices"});
+}
+
+TEST(BadBuild, UnknownStructureAndBadLeafSize) {
+  const Mesh mesh = random_soup(10, 1).mesh();
+  expect_error([&] { Accel::build(mesh, {"bvh9000"}); }, ErrorCode::unknown_structure,
+               {"build()", "bvh9000", "naive"});
+  expect_error([&] { Accel::build(mesh, {""}); }, ErrorCode::unknown_structure, {"structure"});
+  for (const std::string& name : structures()) {
+    SCOPED_TRACE(name);
+    expect_error([&] { Accel::build(mesh, {name, 0, 0}); }, ErrorCode::invalid_option,
+                 {"build()", "max_leaf_size = 0"});
+    expect_error([&] { Accel::build(mesh, {name, 0, 65536}); }, ErrorCode::invalid_option,
+                 {"max_leaf_size = 65536"});
+  }
+}
+
+// Queries: each bad ray batch throws before writing anything, and the Accel is unharmed.
+class BadRays : public testing::TestWithParam<std::string> {};
+
+TEST_P(BadRays, RejectedAndTheAccelStillAnswers) {
+  const Scene scene = random_soup(200, 3);
+  const Rays good = random_rays(scene, 16, 4);
+  const Accel accel = Accel::build(scene.mesh(), {GetParam()});
+  const Hits before = intersect(accel, good.view());
+  const auto before_occ = occluded(accel, good.view());
+
+  struct BadCase {
+    std::string what;
+    std::function<void(Rays&)> corrupt;
+    bool scalar;  // use scalar tmin/tmax (given here) instead of the per-ray arrays
+    float t0, t1;
+    ErrorCode code;
+    std::vector<std::string> needles;
+  };
+  const std::vector<BadCase> bad_cases = {
+      {"NaN origin", [](Rays& r) { r.origins[3 * 2 + 1] = fnan; }, false, 0, 0,
+       ErrorCode::non_finite, {"origins[2]"}},
+      {"inf origin", [](Rays& r) { r.origins[3 * 5] = inf; }, false, 0, 0, ErrorCode::non_finite,
+       {"origins[5]", "inf"}},
+      {"NaN direction", [](Rays& r) { r.directions[3 * 1 + 2] = fnan; }, false, 0, 0,
+       ErrorCode::non_finite, {"directions[1]"}},
+      {"-inf direction", [](Rays& r) { r.directions[3 * 7] = -inf; }, false, 0, 0,
+       ErrorCode::non_finite, {"directions[7]"}},
+      {"zero direction",
+       [](Rays& r) { r.directions[9] = r.directions[10] = r.directions[11] = 0.0f; }, false, 0, 0,
+       ErrorCode::invalid_ray, {"directions[3]", "nonzero"}},
+      {"negative zero direction",
+       [](Rays& r) { r.directions[9] = r.directions[10] = r.directions[11] = -0.0f; }, false, 0,
+       0, ErrorCode::invalid_ray, {"directions[3]"}},
+      {"negative per-ray tmin", [](Rays& r) { r.tmin[4] = -1.0f; }, false, 0, 0,
+       ErrorCode::invalid_ray, {"tmin[4]", "-1"}},
+      {"NaN per-ray tmin", [](Rays& r) { r.tmin[6] = fnan; }, false, 0, 0, ErrorCode::invalid_ray,
+       {"tmin[6]"}},
+      {"negative per-ray tmax", [](Rays& r) { r.tmax[0] = -0.5f; }, false, 0, 0,
+       ErrorCode::invalid_ray, {"tmax[0]"}},
+      {"NaN per-ray tmax", [](Rays& r) { r.tmax[2] = fnan; }, false, 0, 0, ErrorCode::invalid_ray,
+       {"tmax[2]"}},
+      {"-inf per-ray tmax", [](Rays& r) { r.tmax[9] = -inf; }, false, 0, 0,
+       ErrorCode::invalid_ray, {"tmax[9]"}},
+      {"negative scalar tmin", [](Rays&) {}, true, -1e-3f, inf, ErrorCode::invalid_ray,
+       {"tmin = -0.001"}},
+      {"NaN scalar tmin", [](Rays&) {}, true, fnan, inf, ErrorCode::invalid_ray, {"tmin = nan"}},
+      {"negative scalar tmax", [](Rays&) {}, true, 0.0f, -2.0f, ErrorCode::invalid_ray,
+       {"tmax = -2"}},
+      {"NaN scalar tmax", [](Rays&) {}, true, 0.0f, fnan, ErrorCode::invalid_ray, {"tmax = nan"}},
+  };
+  for (const BadCase& bc : bad_cases) {
+    SCOPED_TRACE(bc.what);
+    Rays rays = good;
+    bc.corrupt(rays);
+    const RayBatchView view = bc.scalar ? rays.view(bc.t0, bc.t1) : rays.view();
+    std::vector<std::string> intersect_needles{"intersect(): "}, occluded_needles{"occluded(): "};
+    for (const auto& n : bc.needles) intersect_needles.push_back(n), occluded_needles.push_back(n);
+
+    Hits h(rays.size());
+    try {
+      accel.intersect(view, h.view());
+      ADD_FAILURE() << "intersect() accepted it";
+    } catch (const Error& e) {
+      EXPECT_EQ(static_cast<int>(e.code()), static_cast<int>(bc.code)) << e.what();
+      for (const auto& n : intersect_needles)
+        EXPECT_NE(std::string(e.what()).find(n), std::string::npos)
+            << "message \"" << e.what() << "\" lacks \"" << n << "\"";
+    }
+    EXPECT_EQ(h.prim, std::vector<std::int32_t>(rays.size(), -2)) << "wrote before throwing";
+
+    std::vector<std::uint8_t> occ(rays.size(), 7);
+    try {
+      accel.occluded(view, occ.data());
+      ADD_FAILURE() << "occluded() accepted it";
+    } catch (const Error& e) {
+      EXPECT_EQ(static_cast<int>(e.code()), static_cast<int>(bc.code)) << e.what();
+      for (const auto& n : occluded_needles)
+        EXPECT_NE(std::string(e.what()).find(n), std::string::npos)
+            << "message \"" << e.what() << "\" lacks \"" << n << "\"";
+    }
+    EXPECT_EQ(occ, std::vector<std::uint8_t>(rays.size(), 7)) << "wrote before throwing";
+
+    // The Accel answers exactly as before.
+    EXPECT_TRUE(identical(before, intersect(accel, good.view())));
+    EXPECT_EQ(before_occ, occluded(accel, good.view()));
+  }
+}
+
+TEST_P(BadRays, VisibleRejectsBadPointsAndEps) {
+  const Scene scene = random_soup(100, 5);
+  const Accel accel = Accel::build(scene.mesh(), {GetParam()});
+  std::vector<float> p{0, 0, 0, 0.5f, 0.5f, 0.5f, 1, 1, 1}, q{1, 1, 1, 0, 0, 0, 0.2f, 0.8f, 0.1f};
+  std::vector<std::uint8_t> before(3), out(3, 7);
+  accel.visible(p.data(), q.data(), 3, 1e-3f, before.data());
+
+  auto bad_p = p;
+  bad_p[4] = fnan;
+  expect_error([&] { accel.visible(bad_p.data(), q.data(), 3, 0.0f, out.data()); },
+               ErrorCode::non_finite, {"visible(): ", "p[1]"});
+  auto bad_q = q;
+  bad_q[8] = -inf;
+  expect_error([&] { accel.visible(p.data(), bad_q.data(), 3, 0.0f, out.data()); },
+               ErrorCode::non_finite, {"visible(): ", "q[2]"});
+  for (float eps : {-0.1f, 0.5f, 2.0f, fnan, inf}) {
+    SCOPED_TRACE(eps);
+    expect_error([&] { accel.visible(p.data(), q.data(), 3, eps, out.data()); },
+                 ErrorCode::invalid_option, {"visible(): ", "eps"});
+  }
+  EXPECT_EQ(out, std::vector<std::uint8_t>(3, 7)) << "wrote before throwing";
+  accel.visible(p.data(), q.data(), 3, 1e-3f, out.data());
+  EXPECT_EQ(out, before);
+}
+
+INSTANTIATE_TEST_SUITE_P(AllStructures, BadRays, testing::ValuesIn(structures()),
+                         structure_test_name);
+
+}  // namespace
+}  // namespace hitscan::test
