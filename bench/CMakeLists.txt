@@ -1,0 +1,18 @@
+# C++ benchmarks. Built in CI and run once on a tiny generated scene as a smoke test; timings
+# are printed, never asserted. The scene generators and the PLY reader are the test suite's
+# (tests/cpp/scenes.cpp), compiled in here so that there is one of each.
+add_executable(hitscan_bench_trace bench_trace.cpp ${PROJECT_SOURCE_DIR}/tests/cpp/scenes.cpp)
+target_include_directories(hitscan_bench_trace PRIVATE ${PROJECT_SOURCE_DIR}/src
+                                                       ${PROJECT_SOURCE_DIR}/tests/cpp)
+get_filename_component(HITSCAN_SHARED_SCENES "${PROJECT_SOURCE_DIR}/../shared/scenes" ABSOLUTE)
+target_compile_definitions(hitscan_bench_trace PRIVATE
+                           HITSCAN_SHARED_SCENES_DIR="${HITSCAN_SHARED_SCENES}")
+target_link_libraries(hitscan_bench_trace PRIVATE hitscan::hitscan hitscan_warnings)
+
+# Smoke test: every registered structure (naive included) on 2000 triangles, 2000 rays per
+# type; fails only if it crashes or the structures disagree on hit counts.
+add_test(NAME bench_trace_smoke
+         COMMAND hitscan_bench_trace --soup 2000 --rays 2000 --runs 2 --threads 0)
+add_test(NAME bench_trace_smoke_json
+         COMMAND hitscan_bench_trace --soup 500 --rays 500 --runs 1 --threads 1 --json)
+set_tests_properties(bench_trace_smoke bench_trace_smoke_json PROPERTIES LABELS bench TIMEOUT 120)
