@@ -79,6 +79,13 @@ void Accel::visible(const float* p, const float* q, std::size_t count, float eps
                         "; expected finite coordinates");
       directions[3 * i + k] = q[3 * i + k] - p[3 * i + k];
     }
+    // Finite points can still be too far apart for float (e.g. -3e38 and 3e38).
+    if (!std::isfinite(directions[3 * i]) || !std::isfinite(directions[3 * i + 1]) ||
+        !std::isfinite(directions[3 * i + 2]))
+      throw Error(ErrorCode::non_finite,
+                  "visible(): q[" + std::to_string(i) + "] - p[" + std::to_string(i) + "] = " +
+                      format_point(directions.data() + 3 * i) +
+                      " overflows float32; expected points less than 3.4e38 apart per axis");
     const bool same = directions[3 * i] == 0.0f && directions[3 * i + 1] == 0.0f &&
                       directions[3 * i + 2] == 0.0f;
     if (same) directions[3 * i] = 1.0f;

@@ -238,6 +238,12 @@ TEST_P(BadRays, VisibleRejectsBadPointsAndEps) {
   bad_q[8] = -inf;
   expect_error([&] { accel.visible(p.data(), bad_q.data(), 3, 0.0f, out.data()); },
                ErrorCode::non_finite, {"visible(): ", "q[2]"});
+  // Finite points whose difference overflows float: the segment cannot be traced, and the
+  // message must name visible()'s own arguments (not the internal directions of occluded()).
+  auto far_p = p, far_q = q;
+  far_p[6] = -3e38f, far_q[6] = 3e38f;
+  expect_error([&] { accel.visible(far_p.data(), far_q.data(), 3, 0.0f, out.data()); },
+               ErrorCode::non_finite, {"visible(): ", "q[2] - p[2]"});
   for (float eps : {-0.1f, 0.5f, 2.0f, fnan, inf}) {
     SCOPED_TRACE(eps);
     expect_error([&] { accel.visible(p.data(), q.data(), 3, eps, out.data()); },
