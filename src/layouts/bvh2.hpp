@@ -24,6 +24,9 @@ struct Bvh2Node {
 };
 static_assert(sizeof(Bvh2Node) == 32);
 
+/// Deepest tree (root = depth 1) the kernels' fixed stack supports; every builder stays within.
+inline constexpr std::size_t bvh2_max_depth = 64;
+
 struct Bvh2 {
   std::vector<Bvh2Node> nodes;           // nodes[0] is the root
   std::vector<std::uint32_t> prim_ids;   // leaf ranges index into this

@@ -11,9 +11,6 @@
 
 namespace hitscan {
 
-/// Deepest tree the kernels' fixed stack supports; builders must stay within it.
-inline constexpr std::size_t bvh2_max_depth = 64;
-
 /// tris[k] is the triangle of bvh.prim_ids[k] (leaf order, for locality).
 template <typename Policy>
 void trace_bvh2(const Bvh2& bvh, std::span<const Triangle> tris, RayQuery& q) {
