@@ -3,6 +3,9 @@ add_library(hitscan STATIC
   parallel/thread_pool.cpp
   layouts/bvh2.cpp
   builders/median.cpp
+  builders/binned_sah.cpp
+  builders/sweep_sah.cpp
+  metrics/tree_quality.cpp
   query/mesh.cpp
   query/validate_input.cpp
   query/registry.cpp

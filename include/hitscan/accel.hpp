@@ -23,8 +23,26 @@ struct AccelStats {
   std::size_t depth = 0;   // longest root-to-leaf path, the root counted as depth 1
   std::size_t memory_bytes = 0;  // structure plus its triangle copy, not the Mesh itself
   double build_seconds = 0;
-  /// Structure-specific figures (later: SAH cost, EPO, ...), by name.
+
+  // Tree quality (BVHs; naive counts as one leaf holding every triangle). Costs are in units
+  // of one ray/triangle test, with the build's traversal and intersection costs.
+  double traversal_cost = 1, intersection_cost = 1;  // the constants used below
+  double sah_cost = 0;  // expected cost of a ray through the root box (MacDonald-Booth)
+  double epo = 0;       // end-point overlap (Aila, Karras and Laine 2013)
+  /// SAH predictions per ray that crosses the root box, ignoring early termination:
+  double predicted_nodes_per_ray = 0;      // sum of node areas / root area (leaves included)
+  double predicted_triangles_per_ray = 0;  // sum of leaf area * count / root area
+  double average_leaf_depth = 0;
+  std::vector<std::size_t> leaf_size_histogram;  // [k] = number of leaves with k triangles
+  /// Structure-specific figures, by name.
   std::map<std::string, double> extra;
+};
+
+/// Per-ray work counters, filled by the *_counted queries: count entries each.
+struct CounterBatchView {
+  std::uint32_t* nodes_visited = nullptr;     // nodes whose box the ray entered
+  std::uint32_t* boxes_tested = nullptr;      // ray/box tests
+  std::uint32_t* triangles_tested = nullptr;  // ray/triangle tests
 };
 
 class Structure;  // implementation detail (src/query/structure.hpp)
@@ -48,6 +66,15 @@ class Accel {
   void visible(const float* p, const float* q, std::size_t count, float eps, std::uint8_t* out,
                const QueryOptions& options = {}) const;
 
+  /// intersect() and occluded() that also count the work done per ray. A separate kernel
+  /// instance: the uncounted queries pay nothing for it.
+  void intersect_counted(const RayBatchView& rays, const HitBatchView& hits,
+                         const CounterBatchView& counters, const QueryOptions& options = {}) const;
+  void occluded_counted(const RayBatchView& rays, std::uint8_t* out,
+                        const CounterBatchView& counters, const QueryOptions& options = {}) const;
+
+  /// Build figures and tree quality. The first call computes EPO (about a second per million
+  /// triangles); later calls return the cached figures.
   AccelStats stats() const;
   const Mesh& mesh() const;
 

@@ -1,4 +1,5 @@
-// Build and query options. Every option has a default, a unit and a trade-off.
+// Build and query options. Every option has a default, a unit and a trade-off; the presets
+// fast(), balanced() and best() pick a structure and its options together.
 #pragma once
 
 #include <cstdint>
@@ -8,15 +9,41 @@ namespace hitscan {
 
 struct BuildOptions {
   /// Registered structure name; see hitscan::structures().
-  std::string structure = "bvh2.median";
-  /// Worker threads for the build; 0 = all hardware threads.
+  std::string structure = "bvh2.binned";
+  /// Worker threads for the build; 0 = all usable cores.
   unsigned threads = 0;
-  /// Max triangles per BVH leaf; larger builds faster and uses fewer nodes, traces slower.
+  /// Max triangles per BVH leaf (1..65535). Median: nodes this small become leaves. SAH
+  /// builders: larger nodes are always split. Larger builds faster, traces slower.
   std::uint32_t max_leaf_size = 4;
+  /// SAH builders: nodes this small always become leaves (1..max_leaf_size).
+  std::uint32_t min_leaf_size = 1;
+  /// bvh2.binned: centroid bins per axis (2..4096); more finds better splits, builds slower.
+  std::uint32_t bin_count = 16;
+  /// SAH cost of visiting an inner node, in units of one ray/triangle test (>= 0). Higher
+  /// gives shallower trees with bigger leaves.
+  float traversal_cost = 1.0f;
+  /// SAH cost of one ray/triangle test (> 0). Only its ratio to traversal_cost matters.
+  float intersection_cost = 1.0f;
+
+  /// Quickest build: binned SAH with 8 bins, leaves up to 8 triangles.
+  static BuildOptions fast() {
+    BuildOptions o;
+    o.bin_count = 8;
+    o.max_leaf_size = 8;
+    return o;
+  }
+  /// The default: binned SAH with 16 bins.
+  static BuildOptions balanced() { return BuildOptions{}; }
+  /// Best tree, slower build: full-sweep SAH.
+  static BuildOptions best() {
+    BuildOptions o;
+    o.structure = "bvh2.sweep";
+    return o;
+  }
 };
 
 struct QueryOptions {
-  /// Worker threads for a batch query; 0 = all hardware threads, 1 = the calling thread only.
+  /// Worker threads for a batch query; 0 = all usable cores, 1 = the calling thread only.
   unsigned threads = 0;
 };
 

@@ -3,6 +3,8 @@
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/map.h>
+#include <nanobind/stl/optional.h>
+#include <nanobind/stl/tuple.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
@@ -46,6 +48,18 @@ void check_out(const Out<T>& out, std::size_t n, const char* name) {
                                               std::to_string(n));
 }
 
+// (nodes_visited, boxes_tested, triangles_tested) output arrays, one entry per ray.
+using Counters = std::tuple<Out<std::uint32_t>, Out<std::uint32_t>, Out<std::uint32_t>>;
+
+std::optional<CounterBatchView> counter_view(std::optional<Counters>& counters, std::size_t n) {
+  if (!counters) return std::nullopt;
+  auto& [nodes, boxes, tris] = *counters;
+  check_out(nodes, n, "nodes_visited");
+  check_out(boxes, n, "boxes_tested");
+  check_out(tris, n, "triangles_tested");
+  return CounterBatchView{nodes.data(), boxes.data(), tris.data()};
+}
+
 }  // namespace
 
 void bind_accel(nb::module_& m) {
@@ -55,42 +69,56 @@ void bind_accel(nb::module_& m) {
       .def_static(
           "build",
           [](const Mesh& mesh, const std::string& structure, unsigned threads,
-             std::uint32_t max_leaf_size) {
+             std::uint32_t max_leaf_size, std::uint32_t min_leaf_size, std::uint32_t bin_count,
+             float traversal_cost, float intersection_cost) {
             BuildOptions options;
             options.structure = structure;
             options.threads = threads;
             options.max_leaf_size = max_leaf_size;
+            options.min_leaf_size = min_leaf_size;
+            options.bin_count = bin_count;
+            options.traversal_cost = traversal_cost;
+            options.intersection_cost = intersection_cost;
             Mesh copy = mesh;
             nb::gil_scoped_release release;
             return Accel::build(std::move(copy), options);
           },
-          nb::arg("mesh"), nb::arg("structure"), nb::arg("threads") = 0,
-          nb::arg("max_leaf_size") = BuildOptions{}.max_leaf_size)
+          nb::arg("mesh"), nb::arg("structure"), nb::arg("threads"), nb::arg("max_leaf_size"),
+          nb::arg("min_leaf_size"), nb::arg("bin_count"), nb::arg("traversal_cost"),
+          nb::arg("intersection_cost"))
       .def(
           "intersect",
           [](const Accel& self, Rows origins, Rows directions, Floats tmin, Floats tmax,
-             Out<float> t, Out<std::int32_t> prim, Out<float> u, Out<float> v, unsigned threads) {
+             Out<float> t, Out<std::int32_t> prim, Out<float> u, Out<float> v, unsigned threads,
+             std::optional<Counters> counters) {
             const RayBatchView rays = ray_view(origins, directions, tmin, tmax);
             check_out(t, rays.count, "t");
             check_out(prim, rays.count, "prim");
             check_out(u, rays.count, "u");
             check_out(v, rays.count, "v");
+            const HitBatchView hits{t.data(), prim.data(), u.data(), v.data()};
+            const std::optional<CounterBatchView> view = counter_view(counters, rays.count);
             nb::gil_scoped_release release;
-            self.intersect(rays, {t.data(), prim.data(), u.data(), v.data()}, {threads});
+            if (view) self.intersect_counted(rays, hits, *view, {threads});
+            else self.intersect(rays, hits, {threads});
           },
           nb::arg("origins"), nb::arg("directions"), nb::arg("tmin"), nb::arg("tmax"),
-          nb::arg("t"), nb::arg("prim"), nb::arg("u"), nb::arg("v"), nb::arg("threads") = 0)
+          nb::arg("t"), nb::arg("prim"), nb::arg("u"), nb::arg("v"), nb::arg("threads") = 0,
+          nb::arg("counters") = nb::none())
       .def(
           "occluded",
           [](const Accel& self, Rows origins, Rows directions, Floats tmin, Floats tmax,
-             Out<bool> out, unsigned threads) {
+             Out<bool> out, unsigned threads, std::optional<Counters> counters) {
             const RayBatchView rays = ray_view(origins, directions, tmin, tmax);
             check_out(out, rays.count, "occluded");
+            auto* mask = reinterpret_cast<std::uint8_t*>(out.data());
+            const std::optional<CounterBatchView> view = counter_view(counters, rays.count);
             nb::gil_scoped_release release;
-            self.occluded(rays, reinterpret_cast<std::uint8_t*>(out.data()), {threads});
+            if (view) self.occluded_counted(rays, mask, *view, {threads});
+            else self.occluded(rays, mask, {threads});
           },
           nb::arg("origins"), nb::arg("directions"), nb::arg("tmin"), nb::arg("tmax"),
-          nb::arg("out"), nb::arg("threads") = 0)
+          nb::arg("out"), nb::arg("threads") = 0, nb::arg("counters") = nb::none())
       .def(
           "visible",
           [](const Accel& self, Rows p, Rows q, float eps, Out<bool> out, unsigned threads) {
@@ -104,6 +132,24 @@ void bind_accel(nb::module_& m) {
                          reinterpret_cast<std::uint8_t*>(out.data()), {threads});
           },
           nb::arg("p"), nb::arg("q"), nb::arg("eps"), nb::arg("out"), nb::arg("threads") = 0)
+      .def_static("presets", [] {
+        // name -> the options of that preset, so Python reads them from the one C++ source
+        nb::dict presets;
+        const std::pair<const char*, BuildOptions> all[] = {
+            {"fast", BuildOptions::fast()}, {"balanced", BuildOptions::balanced()},
+            {"best", BuildOptions::best()}};
+        for (const auto& [name, o] : all) {
+          nb::dict d;
+          d["structure"] = o.structure;
+          d["max_leaf_size"] = o.max_leaf_size;
+          d["min_leaf_size"] = o.min_leaf_size;
+          d["bin_count"] = o.bin_count;
+          d["traversal_cost"] = o.traversal_cost;
+          d["intersection_cost"] = o.intersection_cost;
+          presets[name] = d;
+        }
+        return presets;
+      })
       .def("stats", [](const Accel& self) {
         const AccelStats s = self.stats();
         nb::dict d;
@@ -114,6 +160,15 @@ void bind_accel(nb::module_& m) {
         d["depth"] = s.depth;
         d["memory_bytes"] = s.memory_bytes;
         d["build_seconds"] = s.build_seconds;
+        d["bytes_per_triangle"] = s.triangles ? double(s.memory_bytes) / double(s.triangles) : 0.0;
+        d["traversal_cost"] = s.traversal_cost;
+        d["intersection_cost"] = s.intersection_cost;
+        d["sah_cost"] = s.sah_cost;
+        d["epo"] = s.epo;
+        d["predicted_nodes_per_ray"] = s.predicted_nodes_per_ray;
+        d["predicted_triangles_per_ray"] = s.predicted_triangles_per_ray;
+        d["average_leaf_depth"] = s.average_leaf_depth;
+        d["leaf_size_histogram"] = s.leaf_size_histogram;
         for (const auto& [key, value] : s.extra) d[key.c_str()] = value;
         return d;
       });

@@ -9,7 +9,8 @@
 """
 
 from ._core import HitscanError, __version__
-from .api import Hits, Mesh, Scene, build, structures
+from .api import Hits, Mesh, Scene, TraversalCounters, build, presets, structures
 from .io import load
 
-__all__ = ["HitscanError", "Hits", "Mesh", "Scene", "build", "load", "structures", "__version__"]
+__all__ = ["HitscanError", "Hits", "Mesh", "Scene", "TraversalCounters", "build", "load", "presets",
+           "structures", "__version__"]

@@ -132,16 +132,55 @@ def as_mesh(mesh: Any, faces: Any = None, where: str = "build()") -> Mesh:
                        "trimesh.Trimesh, a file path, or vertices and faces arrays")
 
 
+class TraversalCounters:
+    """Work done per ray, each an (N,) uint32 array: nodes_visited (boxes entered),
+    boxes_tested, triangles_tested."""
+
+    __slots__ = ("nodes_visited", "boxes_tested", "triangles_tested")
+
+    def __init__(self, n: int):
+        self.nodes_visited = np.zeros(n, np.uint32)
+        self.boxes_tested = np.zeros(n, np.uint32)
+        self.triangles_tested = np.zeros(n, np.uint32)
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.nodes_visited, self.boxes_tested, self.triangles_tested
+
+    def mean(self) -> dict:
+        """Average of each counter over the rays."""
+        return {k: float(getattr(self, k).mean()) if len(self.nodes_visited) else 0.0
+                for k in self.__slots__}
+
+    def __repr__(self) -> str:
+        m = self.mean()
+        return ("hitscan.TraversalCounters(" +
+                ", ".join(f"{k}={v:.2f}/ray" for k, v in m.items()) + ")")
+
+
 class Hits:
     """Closest-hit results, each an (N,) array: t (inf on a miss), prim (-1 on a miss), u, v.
 
     Barycentrics: the hit point is (1 - u - v) * v0 + u * v1 + v * v2.
+    counters: a TraversalCounters when the query was made with stats=True, else None.
     """
 
-    __slots__ = ("t", "prim", "u", "v")
+    __slots__ = ("t", "prim", "u", "v", "counters")
 
-    def __init__(self, t: np.ndarray, prim: np.ndarray, u: np.ndarray, v: np.ndarray):
+    def __init__(self, t: np.ndarray, prim: np.ndarray, u: np.ndarray, v: np.ndarray,
+                 counters: TraversalCounters | None = None):
         self.t, self.prim, self.u, self.v = t, prim, u, v
+        self.counters = counters
+
+    @staticmethod
+    def concatenate(parts: list[Hits]) -> Hits:
+        """One Hits from the results of consecutive batches (counters kept if all have them)."""
+        cat = {f: np.concatenate([getattr(h, f) for h in parts]) for f in ("t", "prim", "u", "v")}
+        counters = None
+        if parts and all(h.counters is not None for h in parts):
+            counters = TraversalCounters(0)
+            for f in TraversalCounters.__slots__:
+                setattr(counters, f, np.concatenate([getattr(h.counters, f) for h in parts]))
+        return Hits(**cat, counters=counters)
 
     @property
     def hit(self) -> np.ndarray:
@@ -158,11 +197,12 @@ class Hits:
 class Scene:
     """A mesh with a built acceleration structure. Queries are thread-safe and release the GIL."""
 
-    def __init__(self, mesh: Mesh, structure: str, threads: int, max_leaf_size: int):
+    def __init__(self, mesh: Mesh, options: dict):
         self.mesh = mesh
-        self.structure = structure
-        self.threads = threads
-        self._accel = _core.Accel.build(mesh._core, structure, threads, max_leaf_size)
+        self.structure = options["structure"]
+        self.threads = options["threads"]
+        self.options = dict(options)
+        self._accel = _core.Accel.build(mesh._core, **options)
 
     def _rays(self, where: str, origins: Any, directions: Any, tmin: Any, tmax: Any):
         o = _ray_rows(where, "origins", origins)
@@ -174,29 +214,37 @@ class Scene:
         return self.threads if threads is None else _threads(where, threads)
 
     def intersect(self, origins: Any, directions: Any, tmin: Any = 0.0, tmax: Any = np.inf, *,
-                  threads: int | None = None) -> Hits:
+                  threads: int | None = None, stats: bool = False) -> Hits:
         """Closest hit of each ray in the open interval (tmin, tmax).
 
         origins, directions: (N, 3); directions need not be unit length (t is measured in
         units of each direction's length). tmin, tmax: scalars or (N,) arrays.
+        stats=True also counts the work per ray (hits.counters), in a separate kernel
+        instance: queries without it pay nothing.
         """
         where = "intersect()"
         rays = self._rays(where, origins, directions, tmin, tmax)
         n = len(rays[0])
         hits = Hits(np.empty(n, np.float32), np.empty(n, np.int32), np.empty(n, np.float32),
-                    np.empty(n, np.float32))
+                    np.empty(n, np.float32), TraversalCounters(n) if stats else None)
         self._accel.intersect(*rays, hits.t, hits.prim, hits.u, hits.v,
-                              self._query_threads(where, threads))
+                              self._query_threads(where, threads),
+                              hits.counters.arrays() if stats else None)
         return hits
 
     def occluded(self, origins: Any, directions: Any, tmin: Any = 0.0, tmax: Any = np.inf, *,
-                 threads: int | None = None) -> np.ndarray:
-        """(N,) bool: True where something lies in (tmin, tmax) along the ray (shadow rays)."""
+                 threads: int | None = None, stats: bool = False):
+        """(N,) bool: True where something lies in (tmin, tmax) along the ray (shadow rays).
+
+        With stats=True, returns (mask, TraversalCounters).
+        """
         where = "occluded()"
         rays = self._rays(where, origins, directions, tmin, tmax)
         out = np.empty(len(rays[0]), np.bool_)
-        self._accel.occluded(*rays, out, self._query_threads(where, threads))
-        return out
+        counters = TraversalCounters(len(out)) if stats else None
+        self._accel.occluded(*rays, out, self._query_threads(where, threads),
+                             counters.arrays() if stats else None)
+        return (out, counters) if stats else out
 
     def visible(self, p: Any, q: Any, *, eps: float = 1e-4, threads: int | None = None) -> np.ndarray:
         """(N,) bool: True where the open segment from p[i] to q[i] is unobstructed.
@@ -214,29 +262,72 @@ class Scene:
         return out
 
     def stats(self) -> dict:
-        """structure, triangles, nodes, leaves, depth, memory_bytes, build_seconds."""
+        """Build figures and tree quality: structure, triangles, nodes, leaves, depth,
+        memory_bytes, bytes_per_triangle, build_seconds, sah_cost and epo (with the
+        traversal_cost and intersection_cost they use), predicted_nodes_per_ray,
+        predicted_triangles_per_ray, average_leaf_depth, leaf_size_histogram.
+        The first call computes EPO (about a second per million triangles)."""
         return dict(self._accel.stats())
 
     def __repr__(self) -> str:
         return f"hitscan.Scene({self.structure!r}, {self.mesh.triangle_count} triangles)"
 
 
-def build(mesh: Any, faces: Any = None, *, structure: str = "bvh2.median", threads: int = 0,
-          max_leaf_size: int = 4) -> Scene:
+def presets() -> dict:
+    """The build presets: {"fast": {...}, "balanced": {...}, "best": {...}}, each the structure
+    and options it selects (defined once, in include/hitscan/options.hpp)."""
+    return {k: dict(v) for k, v in _core.Accel.presets().items()}
+
+
+def _uint_option(where: str, name: str, value: Any) -> int:
+    if (isinstance(value, bool) or not isinstance(value, numbers.Integral)
+            or not 0 <= value < 2**32):
+        raise HitscanError(f"{where}: {name} = {value!r}; expected a non-negative integer")
+    return int(value)
+
+
+def _float_option(where: str, name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise HitscanError(f"{where}: {name} = {value!r}; expected a number")
+    return float(value)
+
+
+def build(mesh: Any, faces: Any = None, *, structure: str | None = None,
+          preset: str = "balanced", threads: int = 0, max_leaf_size: int | None = None,
+          min_leaf_size: int | None = None, bin_count: int | None = None,
+          traversal_cost: float | None = None, intersection_cost: float | None = None) -> Scene:
     """Build an acceleration structure.
 
     mesh: a hitscan.Mesh, a trimesh.Trimesh, a file path, or (V, 3) vertices with faces.
-    structure: one of hitscan.structures().
+    preset: "fast", "balanced" (default) or "best"; it picks the structure and the options
+        below, and any option given explicitly overrides it (see hitscan.presets()).
+    structure: one of hitscan.structures(); the default is the preset's ("bvh2.binned").
     threads: threads for the build and, by default, for queries (0 = all cores).
     max_leaf_size: max triangles per leaf (1..65535); larger builds faster, traces slower.
+    min_leaf_size: SAH builders make a leaf of any node this small (1..max_leaf_size).
+    bin_count: bvh2.binned's bins per axis (2..4096); more bins, better splits, slower build.
+    traversal_cost, intersection_cost: the SAH's cost of an inner node and of a triangle
+        test (>= 0 and > 0); a higher traversal cost gives shallower trees, bigger leaves.
     """
     where = "build()"
     m = as_mesh(mesh, faces, where)
-    if not isinstance(structure, str):
-        raise HitscanError(f"{where}: structure = {structure!r}; expected a name from "
-                           f"hitscan.structures(): {', '.join(structures())}")
-    if (isinstance(max_leaf_size, bool) or not isinstance(max_leaf_size, numbers.Integral)
-            or not 1 <= max_leaf_size <= 65535):
-        raise HitscanError(f"{where}: max_leaf_size = {max_leaf_size!r}; expected an integer "
-                           "1 <= max_leaf_size <= 65535")
-    return Scene(m, structure, _threads(where, threads), int(max_leaf_size))
+    all_presets = presets()
+    if preset not in all_presets:
+        raise HitscanError(f"{where}: preset = {preset!r}; expected one of: "
+                           f"{', '.join(all_presets)}")
+    options = dict(all_presets[preset])
+    if structure is not None:
+        if not isinstance(structure, str):
+            raise HitscanError(f"{where}: structure = {structure!r}; expected a name from "
+                               f"hitscan.structures(): {', '.join(structures())}")
+        options["structure"] = structure
+    for name, value in (("max_leaf_size", max_leaf_size), ("min_leaf_size", min_leaf_size),
+                        ("bin_count", bin_count)):
+        if value is not None:
+            options[name] = _uint_option(where, name, value)
+    for name, value in (("traversal_cost", traversal_cost),
+                        ("intersection_cost", intersection_cost)):
+        if value is not None:
+            options[name] = _float_option(where, name, value)
+    options["threads"] = _threads(where, threads)
+    return Scene(m, options)

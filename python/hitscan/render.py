@@ -53,7 +53,7 @@ def render_timed(scene, width: int, height: int, camera=None, *, threads=None) -
     start = time.perf_counter()
     parts = _batched(scene.intersect, primary, threads)
     seconds = time.perf_counter() - start
-    hits = Hits(*(np.concatenate([getattr(h, f) for h in parts]) for f in Hits.__slots__))
+    hits = Hits.concatenate(parts)
 
     p, n, hit = surface_points(mesh, primary, hits)
     _, side = scene_frame(mesh.bounds)

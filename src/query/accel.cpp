@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <mutex>
 #include <vector>
 
 #include "geometry/vec.hpp"
@@ -16,6 +17,7 @@ struct Accel::Impl {
   Mesh mesh;
   std::unique_ptr<Structure> structure;
   AccelStats stats;
+  std::once_flag quality_once;  // EPO is computed on the first stats() call only
 };
 
 namespace {
@@ -41,6 +43,8 @@ Accel Accel::build(Mesh mesh, const BuildOptions& options) {
   AccelStats& s = impl->stats;
   s.structure = options.structure;
   s.triangles = impl->mesh.triangle_count();
+  s.traversal_cost = options.traversal_cost;
+  s.intersection_cost = options.intersection_cost;
   impl->structure->fill_stats(s);
   s.build_seconds = std::chrono::duration<double>(stop - start).count();
   return Accel(std::move(impl));
@@ -51,14 +55,36 @@ void Accel::intersect(const RayBatchView& rays, const HitBatchView& hits,
   validate_rays(rays, "intersect()");
   ThreadPool::global().parallel_for(
       rays.count, ray_grain, options.threads,
-      [&](std::size_t begin, std::size_t end) { impl_->structure->intersect(rays, begin, end, hits); });
+      [&](std::size_t begin, std::size_t end) {
+        impl_->structure->intersect(rays, begin, end, hits, nullptr);
+      });
+}
+
+void Accel::intersect_counted(const RayBatchView& rays, const HitBatchView& hits,
+                              const CounterBatchView& counters, const QueryOptions& options) const {
+  validate_rays(rays, "intersect()");
+  ThreadPool::global().parallel_for(
+      rays.count, ray_grain, options.threads, [&](std::size_t begin, std::size_t end) {
+        impl_->structure->intersect(rays, begin, end, hits, &counters);
+      });
 }
 
 void Accel::occluded(const RayBatchView& rays, std::uint8_t* out, const QueryOptions& options) const {
   validate_rays(rays, "occluded()");
   ThreadPool::global().parallel_for(
       rays.count, ray_grain, options.threads,
-      [&](std::size_t begin, std::size_t end) { impl_->structure->occluded(rays, begin, end, out); });
+      [&](std::size_t begin, std::size_t end) {
+        impl_->structure->occluded(rays, begin, end, out, nullptr);
+      });
+}
+
+void Accel::occluded_counted(const RayBatchView& rays, std::uint8_t* out,
+                             const CounterBatchView& counters, const QueryOptions& options) const {
+  validate_rays(rays, "occluded()");
+  ThreadPool::global().parallel_for(
+      rays.count, ray_grain, options.threads, [&](std::size_t begin, std::size_t end) {
+        impl_->structure->occluded(rays, begin, end, out, &counters);
+      });
 }
 
 void Accel::visible(const float* p, const float* q, std::size_t count, float eps, std::uint8_t* out,
@@ -96,7 +122,12 @@ void Accel::visible(const float* p, const float* q, std::size_t count, float eps
   for (std::size_t i = 0; i < count; ++i) out[i] = out[i] ? 0 : 1;
 }
 
-AccelStats Accel::stats() const { return impl_->stats; }
+AccelStats Accel::stats() const {
+  std::call_once(impl_->quality_once, [this] {
+    impl_->structure->fill_quality(impl_->stats, ThreadPool::global());
+  });
+  return impl_->stats;
+}
 const Mesh& Accel::mesh() const { return impl_->mesh; }
 
 }  // namespace hitscan

@@ -2,7 +2,10 @@
 // for the tests against naive, `hitscan bench` and `hitscan stats` to pick it up.
 #include <algorithm>
 
+#include "builders/binned_sah.hpp"
 #include "builders/median.hpp"
+#include "builders/sweep_sah.hpp"
+#include "metrics/tree_quality.hpp"
 #include "query/structure.hpp"
 #include "traversal/bvh2.hpp"
 #include "traversal/naive.hpp"
@@ -11,66 +14,113 @@ namespace hitscan {
 
 namespace {
 
+SahCosts sah_costs(const BuildOptions& options) {
+  return {options.traversal_cost, options.intersection_cost};
+}
+
 class NaiveStructure final : public RayByRayStructure<NaiveStructure> {
  public:
-  explicit NaiveStructure(const Mesh& mesh) : tris_(make_triangles(mesh)) {}
+  NaiveStructure(const Mesh& mesh, const BuildOptions& options)
+      : tris_(make_triangles(mesh)), costs_(sah_costs(options)) {}
 
-  template <typename Policy>
-  void trace(RayQuery& q) const {
-    trace_naive<Policy>(tris_, q);
+  template <typename Policy, typename Counters>
+  void trace(RayQuery& q, Counters& counters) const {
+    trace_naive<Policy>(tris_, q, counters);
   }
+  // The cost model sees naive as a single leaf holding every triangle.
   void fill_stats(AccelStats& s) const override {
     s.memory_bytes = tris_.size() * sizeof(Triangle);
+    s.sah_cost = costs_.leaf(tris_.size());
+    s.predicted_nodes_per_ray = 0;
+    s.predicted_triangles_per_ray = double(tris_.size());
   }
 
  private:
   std::vector<Triangle> tris_;
+  SahCosts costs_;
 };
 
 /// Any BVH2 builder plus the shared ordered traversal; triangles stored in leaf order.
 class Bvh2Structure final : public RayByRayStructure<Bvh2Structure> {
  public:
-  Bvh2Structure(const Mesh& mesh, Bvh2 bvh) : bvh_(std::move(bvh)) {
+  Bvh2Structure(const Mesh& mesh, Bvh2 bvh, const BuildOptions& options)
+      : bvh_(std::move(bvh)), costs_(sah_costs(options)), threads_(options.threads) {
     const std::vector<Triangle> tris = make_triangles(mesh);
     leaf_tris_.resize(bvh_.prim_ids.size());
     for (std::size_t k = 0; k < leaf_tris_.size(); ++k) leaf_tris_[k] = tris[bvh_.prim_ids[k]];
-    depth_ = bvh_.depth();
-    HITSCAN_ASSERT(depth_ <= bvh2_max_depth);
   }
 
-  template <typename Policy>
-  void trace(RayQuery& q) const {
-    trace_bvh2<Policy>(bvh_, leaf_tris_, q);
+  template <typename Policy, typename Counters>
+  void trace(RayQuery& q, Counters& counters) const {
+    trace_bvh2<Policy>(bvh_, leaf_tris_, q, counters);
   }
   void fill_stats(AccelStats& s) const override {
+    const TreeShape shape = tree_shape(bvh_);
     s.nodes = bvh_.nodes.size();
     s.leaves = bvh_.leaf_count();
-    s.depth = depth_;
+    s.depth = shape.max_depth;
+    HITSCAN_ASSERT(s.depth <= bvh2_max_depth);
+    s.average_leaf_depth = shape.average_leaf_depth;
+    s.leaf_size_histogram = shape.leaf_size_histogram;
     s.memory_bytes = bvh_.nodes.size() * sizeof(Bvh2Node) +
                      bvh_.prim_ids.size() * sizeof(std::uint32_t) +
                      leaf_tris_.size() * sizeof(Triangle);
+    s.sah_cost = sah_cost(bvh_, costs_);
+    s.predicted_nodes_per_ray = sah_cost(bvh_, {1.0f, 0.0f}) + leaf_area_ratio();
+    s.predicted_triangles_per_ray = sah_cost(bvh_, {0.0f, 1.0f});
   }
-  const Bvh2& bvh() const { return bvh_; }
+  void fill_quality(AccelStats& s, ThreadPool& pool) const override {
+    s.epo = end_point_overlap(bvh_, leaf_tris_, costs_, pool, threads_);
+  }
 
  private:
+  double leaf_area_ratio() const {
+    double leaves = 0;
+    for (const Bvh2Node& n : bvh_.nodes)
+      if (n.is_leaf()) leaves += n.box.half_area();
+    const double root = bvh_.nodes.empty() ? 0.0 : bvh_.nodes[0].box.half_area();
+    return root > 0 ? leaves / root : 1.0;
+  }
+
   Bvh2 bvh_;
   std::vector<Triangle> leaf_tris_;
-  std::size_t depth_ = 0;
+  SahCosts costs_;
+  unsigned threads_;
 };
+
+template <typename Builder>
+StructureEntry bvh2_entry(std::string name, std::string description, Builder builder) {
+  return {std::move(name), std::move(description),
+          [builder](const Mesh& mesh, const BuildOptions& options, ThreadPool& pool) {
+            std::vector<PrimRef> refs = make_prim_refs(triangle_boxes(mesh));
+            return std::unique_ptr<Structure>(
+                new Bvh2Structure(mesh, builder(refs, options, pool), options));
+          }};
+}
 
 std::vector<StructureEntry> make_registry() {
   std::vector<StructureEntry> r;
   r.push_back({"naive", "every ray against every triangle: the reference",
-               [](const Mesh& mesh, const BuildOptions&, ThreadPool&) {
-                 return std::unique_ptr<Structure>(new NaiveStructure(mesh));
+               [](const Mesh& mesh, const BuildOptions& options, ThreadPool&) {
+                 return std::unique_ptr<Structure>(new NaiveStructure(mesh, options));
                }});
-  r.push_back({"bvh2.median", "binary BVH, median split on the longest axis, ordered traversal",
-               [](const Mesh& mesh, const BuildOptions& options, ThreadPool& pool) {
-                 std::vector<PrimRef> refs = make_prim_refs(triangle_boxes(mesh));
-                 MedianConfig config{options.max_leaf_size, options.threads};
-                 return std::unique_ptr<Structure>(
-                     new Bvh2Structure(mesh, build_median(refs, config, pool)));
-               }});
+  r.push_back(bvh2_entry(
+      "bvh2.median", "binary BVH, median split on the longest centroid axis",
+      [](std::vector<PrimRef>& refs, const BuildOptions& o, ThreadPool& pool) {
+        return build_median(refs, {o.max_leaf_size, o.threads}, pool);
+      }));
+  r.push_back(bvh2_entry(
+      "bvh2.sweep", "binary BVH, full-sweep SAH over every centroid split on every axis",
+      [](std::vector<PrimRef>& refs, const BuildOptions& o, ThreadPool& pool) {
+        return build_sweep_sah(refs, {o.min_leaf_size, o.max_leaf_size, sah_costs(o), o.threads},
+                               pool);
+      }));
+  r.push_back(bvh2_entry(
+      "bvh2.binned", "binary BVH, binned SAH (Wald 2007): the default",
+      [](std::vector<PrimRef>& refs, const BuildOptions& o, ThreadPool& pool) {
+        return build_binned_sah(
+            refs, {o.bin_count, o.min_leaf_size, o.max_leaf_size, sah_costs(o), o.threads}, pool);
+      }));
   return r;
 }
 

@@ -75,6 +75,22 @@ void validate_build_options(const BuildOptions& options, const char* where) {
     fail(ErrorCode::invalid_option, where,
          "max_leaf_size = " + std::to_string(options.max_leaf_size) +
              "; expected 1 <= max_leaf_size <= 65535");
+  if (options.min_leaf_size < 1 || options.min_leaf_size > options.max_leaf_size)
+    fail(ErrorCode::invalid_option, where,
+         "min_leaf_size = " + std::to_string(options.min_leaf_size) +
+             "; expected 1 <= min_leaf_size <= max_leaf_size (" +
+             std::to_string(options.max_leaf_size) + ")");
+  if (options.bin_count < 2 || options.bin_count > 4096)
+    fail(ErrorCode::invalid_option, where,
+         "bin_count = " + std::to_string(options.bin_count) + "; expected 2 <= bin_count <= 4096");
+  if (!(options.traversal_cost >= 0.0f) || !std::isfinite(options.traversal_cost))
+    fail(ErrorCode::invalid_option, where,
+         "traversal_cost = " + format_number(options.traversal_cost) +
+             "; expected a finite number >= 0");
+  if (!(options.intersection_cost > 0.0f) || !std::isfinite(options.intersection_cost))
+    fail(ErrorCode::invalid_option, where,
+         "intersection_cost = " + format_number(options.intersection_cost) +
+             "; expected a finite number > 0");
 }
 
 }  // namespace hitscan

@@ -12,8 +12,8 @@
 namespace hitscan {
 
 /// tris[k] is the triangle of bvh.prim_ids[k] (leaf order, for locality).
-template <typename Policy>
-void trace_bvh2(const Bvh2& bvh, std::span<const Triangle> tris, RayQuery& q) {
+template <typename Policy, typename Counters>
+void trace_bvh2(const Bvh2& bvh, std::span<const Triangle> tris, RayQuery& q, Counters& counters) {
   if (bvh.nodes.empty()) return;
   const BoxRay br = BoxRay::make(q.org, q.dir);
   const WatertightRay wr = WatertightRay::make(q.org, q.dir);
@@ -26,7 +26,9 @@ void trace_bvh2(const Bvh2& bvh, std::span<const Triangle> tris, RayQuery& q) {
   for (;;) {
     const Bvh2Node& n = nodes[current];
     float t_near;
+    counters.box();
     if (intersect_box(br, n.box, q.tmin, q.tmax, t_near)) {
+      counters.node();
       if (!n.is_leaf()) {
         const bool far_first = negative[n.axis];  // the left child has the smaller centroids
         stack[top++] = far_first ? current + 1 : n.index;
@@ -34,7 +36,7 @@ void trace_bvh2(const Bvh2& bvh, std::span<const Triangle> tris, RayQuery& q) {
         continue;
       }
       for (std::uint32_t k = n.index; k < n.index + n.count; ++k)
-        if (test_triangle<Policy>(wr, tris[k], bvh.prim_ids[k], q)) return;
+        if (test_triangle<Policy>(wr, tris[k], bvh.prim_ids[k], q, counters)) return;
     }
     if (top == 0) return;
     current = stack[--top];

@@ -16,6 +16,20 @@ struct AnyHit {
   static constexpr bool stop_at_first_hit = true;
 };
 
+/// Work counters, a template parameter of every kernel: NoCounters compiles to nothing, so the
+/// uncounted kernels pay no branch for the counted ones.
+struct NoCounters {
+  HITSCAN_INLINE void node() {}
+  HITSCAN_INLINE void box() {}
+  HITSCAN_INLINE void triangle() {}
+};
+struct RayCounters {
+  std::uint32_t nodes = 0, boxes = 0, triangles = 0;
+  HITSCAN_INLINE void node() { ++nodes; }
+  HITSCAN_INLINE void box() { ++boxes; }
+  HITSCAN_INLINE void triangle() { ++triangles; }
+};
+
 /// One ray's query state: the open interval, and the best hit found so far.
 struct RayQuery {
   Vec3f org, dir;
@@ -27,9 +41,10 @@ struct RayQuery {
 };
 
 /// Tests one triangle and records the hit; returns true when the policy says stop.
-template <typename Policy>
+template <typename Policy, typename Counters>
 HITSCAN_INLINE bool test_triangle(const WatertightRay& wr, const Triangle& tri, std::uint32_t id,
-                                  RayQuery& q) {
+                                  RayQuery& q, Counters& counters) {
+  counters.triangle();
   TriangleHit h;
   if (!intersect_triangle(wr, tri, q.tmin, q.tmax, h)) return false;
   q.hit = h;

@@ -16,7 +16,7 @@ ALLOWED = {
     "builders": {"geometry", "layouts", "parallel"},
     "optimize": {"geometry", "layouts", "builders", "parallel"},
     "traversal": {"geometry", "layouts", "simd"},
-    "metrics": {"geometry", "layouts", "traversal"},
+    "metrics": {"geometry", "layouts", "builders", "parallel", "traversal"},  # cost_model.hpp
     "cuda": {"geometry", "layouts", "traversal"},
     "query": {"geometry", "parallel", "layouts", "builders", "optimize", "traversal", "metrics",
               "simd", "cuda"},

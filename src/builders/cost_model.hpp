@@ -1,0 +1,27 @@
+// The surface area heuristic (MacDonald and Booth 1990): a ray that hits a node hits a child
+// with probability area(child) / area(node), so a split of a node of area A into (A_L, N_L)
+// and (A_R, N_R) costs C_node + (A_L N_L + A_R N_R) / A * C_triangle, against N * C_triangle
+// for a leaf. Shared by every SAH builder and by the tree metrics.
+#pragma once
+
+#include <cstdint>
+
+namespace hitscan {
+
+struct SahCosts {
+  /// Cost of visiting an inner node (its box tests), in units of one ray/triangle test.
+  float node = 1.0f;
+  /// Cost of one ray/triangle test.
+  float triangle = 1.0f;
+
+  float leaf(std::size_t count) const { return static_cast<float>(count) * triangle; }
+  /// Split cost from half-areas (any common scale; only ratios matter).
+  float split(float parent_area, float left_area, std::size_t left_count, float right_area,
+              std::size_t right_count) const {
+    return node + (left_area * static_cast<float>(left_count) +
+                   right_area * static_cast<float>(right_count)) /
+                      parent_area * triangle;
+  }
+};
+
+}  // namespace hitscan

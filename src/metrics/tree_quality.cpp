@@ -1,0 +1,158 @@
+#include "metrics/tree_quality.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace hitscan {
+
+double sah_cost(const Bvh2& bvh, const SahCosts& costs) {
+  if (bvh.nodes.empty()) return 0.0;
+  const double root = bvh.nodes[0].box.half_area();
+  if (!(root > 0)) return costs.leaf(bvh.prim_ids.size());
+  double inner = 0, leaves = 0;
+  for (const Bvh2Node& n : bvh.nodes) {
+    const double a = n.box.half_area();
+    if (n.is_leaf()) leaves += a * n.count;
+    else inner += a;
+  }
+  return (costs.node * inner + costs.triangle * leaves) / root;
+}
+
+namespace {
+
+struct P3 {
+  double x[3];
+};
+
+// Keeps the part of a convex polygon on one side of the plane x[axis] = bound.
+int clip(const P3* in, int n, P3* out, int axis, double bound, bool keep_below) {
+  int m = 0;
+  for (int i = 0; i < n; ++i) {
+    const P3& a = in[i];
+    const P3& b = in[(i + 1) % n];
+    const double da = keep_below ? bound - a.x[axis] : a.x[axis] - bound;
+    const double db = keep_below ? bound - b.x[axis] : b.x[axis] - bound;
+    if (da >= 0) out[m++] = a;
+    if ((da >= 0) != (db >= 0)) {
+      const double s = da / (da - db);
+      P3 p;
+      for (int k = 0; k < 3; ++k) p.x[k] = a.x[k] + s * (b.x[k] - a.x[k]);
+      p.x[axis] = bound;
+      out[m++] = p;
+    }
+  }
+  return m;
+}
+
+double polygon_area(const P3* p, int n) {
+  double c[3] = {0, 0, 0};
+  for (int i = 1; i + 1 < n; ++i) {
+    double u[3], v[3];
+    for (int k = 0; k < 3; ++k) u[k] = p[i].x[k] - p[0].x[k], v[k] = p[i + 1].x[k] - p[0].x[k];
+    c[0] += u[1] * v[2] - u[2] * v[1];
+    c[1] += u[2] * v[0] - u[0] * v[2];
+    c[2] += u[0] * v[1] - u[1] * v[0];
+  }
+  return 0.5 * std::sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
+}
+
+}  // namespace
+
+double clipped_area(const Triangle& tri, const Aabb& box) {
+  P3 a[9], b[9];
+  int n = 3;
+  const Vec3f* v[3] = {&tri.p0, &tri.p1, &tri.p2};
+  for (int i = 0; i < 3; ++i)
+    for (int k = 0; k < 3; ++k) a[i].x[k] = (*v[i])[k];
+  for (int axis = 0; axis < 3 && n > 0; ++axis) {
+    n = clip(a, n, b, axis, box.lo[axis], false);
+    n = clip(b, n, a, axis, box.hi[axis], true);
+  }
+  return n >= 3 ? polygon_area(a, n) : 0.0;
+}
+
+double end_point_overlap(const Bvh2& bvh, std::span<const Triangle> leaf_tris,
+                         const SahCosts& costs, ThreadPool& pool, unsigned threads) {
+  if (bvh.nodes.empty()) return 0.0;
+  // Range of prim_ids positions below each node (children follow their parent, so a reverse
+  // pass sees children first).
+  const std::size_t count = bvh.nodes.size();
+  std::vector<std::uint32_t> lo(count), hi(count);
+  for (std::size_t i = count; i-- > 0;) {
+    const Bvh2Node& n = bvh.nodes[i];
+    if (n.is_leaf()) {
+      lo[i] = n.index, hi[i] = n.index + n.count;
+    } else {
+      lo[i] = std::min(lo[i + 1], lo[n.index]);
+      hi[i] = std::max(hi[i + 1], hi[n.index]);
+    }
+  }
+  std::vector<double> area(leaf_tris.size());
+  double total_area = 0;
+  for (std::size_t k = 0; k < leaf_tris.size(); ++k) {
+    const Triangle& t = leaf_tris[k];
+    const Vec3f c = cross(t.p1 - t.p0, t.p2 - t.p0);
+    area[k] = std::isnan(c.x) ? 0.0 : 0.5 * std::sqrt(double(dot(c, c)));  // NaN: degenerate
+    total_area += area[k];
+  }
+  if (!(total_area > 0)) return 0.0;
+
+  constexpr std::size_t grain = 1024;
+  const std::size_t chunks = (leaf_tris.size() + grain - 1) / grain;
+  std::vector<double> partial(chunks, 0.0);
+  pool.parallel_for(chunks, 1, threads, [&](std::size_t c0, std::size_t c1) {
+    std::vector<std::uint32_t> stack;
+    for (std::size_t c = c0; c < c1; ++c) {
+      double sum = 0;
+      for (std::size_t k = c * grain; k < std::min(leaf_tris.size(), (c + 1) * grain); ++k) {
+        if (area[k] == 0) continue;
+        stack.assign(1, 0u);
+        while (!stack.empty()) {
+          const std::uint32_t i = stack.back();
+          stack.pop_back();
+          const Bvh2Node& n = bvh.nodes[i];
+          const bool below = lo[i] <= k && k < hi[i];
+          if (!below) {
+            // Children boxes lie inside this one: nothing of the triangle there either.
+            const double inside = clipped_area(leaf_tris[k], n.box);
+            if (inside == 0) continue;
+            sum += inside * (n.is_leaf() ? costs.triangle * n.count : costs.node);
+          }
+          if (!n.is_leaf()) {
+            stack.push_back(i + 1);
+            stack.push_back(n.index);
+          }
+        }
+      }
+      partial[c] = sum;
+    }
+  });
+  double sum = 0;
+  for (double p : partial) sum += p;  // in chunk order: the same figure for any thread count
+  return sum / total_area;
+}
+
+TreeShape tree_shape(const Bvh2& bvh) {
+  TreeShape shape;
+  if (bvh.nodes.empty()) return shape;
+  std::vector<std::pair<std::uint32_t, std::size_t>> stack{{0u, 1u}};
+  std::size_t leaves = 0, depth_sum = 0;
+  while (!stack.empty()) {
+    const auto [i, d] = stack.back();
+    stack.pop_back();
+    const Bvh2Node& n = bvh.nodes[i];
+    shape.max_depth = std::max(shape.max_depth, d);
+    if (n.is_leaf()) {
+      ++leaves, depth_sum += d;
+      if (shape.leaf_size_histogram.size() <= n.count) shape.leaf_size_histogram.resize(n.count + 1);
+      ++shape.leaf_size_histogram[n.count];
+    } else {
+      stack.push_back({i + 1, d + 1});
+      stack.push_back({n.index, d + 1});
+    }
+  }
+  shape.average_leaf_depth = double(depth_sum) / double(leaves);
+  return shape;
+}
+
+}  // namespace hitscan

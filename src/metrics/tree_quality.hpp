@@ -1,0 +1,38 @@
+// Quality measures of a built BVH2: the SAH cost (MacDonald and Booth 1990, in the form of
+// Aila, Karras and Laine 2013), EPO (end-point overlap, Aila, Karras and Laine 2013), and the
+// shape figures (depth, leaf sizes).
+#pragma once
+
+#include <cstddef>
+#include <span>
+#include <vector>
+
+#include "builders/cost_model.hpp"
+#include "geometry/triangle.hpp"
+#include "layouts/bvh2.hpp"
+#include "parallel/thread_pool.hpp"
+
+namespace hitscan {
+
+/// (C_node * sum of inner areas + C_triangle * sum of leaf area * leaf count) / root area:
+/// the expected cost of a ray that hits the root box, in units of one triangle test.
+double sah_cost(const Bvh2& bvh, const SahCosts& costs);
+
+/// Sum over nodes n of C_n * area(triangles not below n, clipped to box(n)) / total area, with
+/// C_n = C_node for inner nodes and C_triangle * count for leaves. leaf_tris[k] is the triangle
+/// of bvh.prim_ids[k]; each subtree must own a contiguous range of prim_ids (all BVH2 builders
+/// here guarantee it).
+double end_point_overlap(const Bvh2& bvh, std::span<const Triangle> leaf_tris,
+                         const SahCosts& costs, ThreadPool& pool, unsigned threads);
+
+struct TreeShape {
+  std::size_t max_depth = 0;
+  double average_leaf_depth = 0;  // over leaves, the root at depth 1
+  std::vector<std::size_t> leaf_size_histogram;  // [k] = number of leaves holding k primitives
+};
+TreeShape tree_shape(const Bvh2& bvh);
+
+/// Area of the part of a triangle inside a box (Sutherland-Hodgman clip against six planes).
+double clipped_area(const Triangle& tri, const Aabb& box);
+
+}  // namespace hitscan
