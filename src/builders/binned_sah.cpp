@@ -12,13 +12,14 @@
 #include <vector>
 
 #include "builders/top_down.hpp"
+#include "geometry/box4.hpp"
 
 namespace hitscan {
 
 namespace {
 
 struct Bin {
-  Aabb box;
+  Box4 box;
   std::uint32_t count = 0;
 };
 
@@ -56,12 +57,11 @@ class BinnedSahBuilder {
 
     std::size_t mid;
     int axis = split.axis;
+    Aabb left_box, left_centroids, right_box, right_centroids;
     if (split.axis >= 0) {
       const BinMapping map(centroids, split.axis, config_.bin_count);
-      mid = static_cast<std::size_t>(
-          std::partition(refs_.begin() + begin, refs_.begin() + end,
-                         [&](const PrimRef& r) { return map.bin(r.centroid) < split.plane; }) -
-          refs_.begin());
+      mid = partition(begin, end, [&](const PrimRef& r) { return map.bin(r.centroid) < split.plane; },
+                      left_box, left_centroids, right_box, right_centroids);
     } else {  // identical centroids or depth guard: split the count in half
       axis = largest_axis(centroids.extent());
       mid = begin + n / 2;
@@ -70,12 +70,11 @@ class BinnedSahBuilder {
                          return a.centroid[axis] < b.centroid[axis] ||
                                 (a.centroid[axis] == b.centroid[axis] && a.id < b.id);
                        });
+      bounds(begin, mid, left_box, left_centroids);
+      bounds(mid, end, right_box, right_centroids);
     }
     HITSCAN_ASSERT(mid > begin && mid < end);
 
-    Aabb left_box, left_centroids, right_box, right_centroids;
-    bounds(begin, mid, left_box, left_centroids);
-    bounds(mid, end, right_box, right_centroids);
     const std::uint32_t left = arena_.allocate_pair();
     out.first = left;
     out.count = 0;
@@ -93,11 +92,13 @@ class BinnedSahBuilder {
     }
   }
 
-  void bounds(std::size_t begin, std::size_t end, Aabb& box, Aabb& centroids) const {
+  void bounds(std::size_t begin, std::size_t end, Aabb& box_out, Aabb& centroids_out) const {
+    Box4 box, centroids;
     for (std::size_t i = begin; i < end; ++i) {
       box.extend(refs_[i].box);
       centroids.extend(refs_[i].centroid);
     }
+    box_out = box.aabb(), centroids_out = centroids.aabb();
   }
 
  private:
@@ -107,31 +108,57 @@ class BinnedSahBuilder {
     int axis;
     std::uint32_t last;
     BinMapping(const Aabb& centroids, int axis_, std::uint32_t bins)
-        : lo(centroids.lo[axis_]),
-          scale(static_cast<float>(bins) / (centroids.hi[axis_] - centroids.lo[axis_])),
-          axis(axis_),
-          last(bins - 1) {}
+        : lo(centroids.lo[axis_]), axis(axis_), last(bins - 1) {
+      const float extent = centroids.hi[axis_] - centroids.lo[axis_];
+      scale = extent > 0.0f ? static_cast<float>(bins) / extent : 0.0f;  // flat axis: one bin
+    }
     std::uint32_t bin(Vec3f c) const {
       const float x = (c[axis] - lo) * scale;
-      return std::min(last, static_cast<std::uint32_t>(std::max(x, 0.0f)));
+      if (!(x > 0.0f)) return 0;  // also NaN (0 * inf on a denormal extent)
+      return x >= static_cast<float>(last) ? last : static_cast<std::uint32_t>(x);
     }
   };
+
+  // Hoare partition of [begin, end) by `is_left` that accumulates each side's bounds as its
+  // elements settle, so the children need no second pass. Returns the first right index.
+  template <typename IsLeft>
+  std::size_t partition(std::size_t begin, std::size_t end, IsLeft is_left, Aabb& left_box_out,
+                        Aabb& left_centroids_out, Aabb& right_box_out,
+                        Aabb& right_centroids_out) {
+    Box4 left_box, left_centroids, right_box, right_centroids;
+    std::size_t i = begin, j = end;
+    for (;;) {
+      while (i < j && is_left(refs_[i])) {
+        left_box.extend(refs_[i].box);
+        left_centroids.extend(refs_[i].centroid);
+        ++i;
+      }
+      while (i < j && !is_left(refs_[j - 1])) {
+        --j;
+        right_box.extend(refs_[j].box);
+        right_centroids.extend(refs_[j].centroid);
+      }
+      if (i >= j) break;
+      std::swap(refs_[i], refs_[j - 1]);
+    }
+    left_box_out = left_box.aabb(), left_centroids_out = left_centroids.aabb();
+    right_box_out = right_box.aabb(), right_centroids_out = right_centroids.aabb();
+    return i;
+  }
 
   static void make_leaf(BuildNode& out, std::size_t begin, std::size_t n) {
     out.first = static_cast<std::uint32_t>(begin);
     out.count = static_cast<std::uint32_t>(n);
   }
 
-  void bin_range(std::size_t begin, std::size_t end, const Aabb& centroids,
-                 std::vector<Bin>& bins) const {
+  void bin_range(std::size_t begin, std::size_t end, const Aabb& centroids, Bin* bins) const {
     const std::uint32_t k = config_.bin_count;
-    for (int axis = 0; axis < 3; ++axis) {
-      if (!(centroids.hi[axis] > centroids.lo[axis])) continue;
-      const BinMapping map(centroids, axis, k);
-      Bin* b = bins.data() + axis * k;
-      for (std::size_t i = begin; i < end; ++i) {
-        Bin& bin = b[map.bin(refs_[i].centroid)];
-        bin.box.extend(refs_[i].box);
+    const BinMapping maps[3] = {{centroids, 0, k}, {centroids, 1, k}, {centroids, 2, k}};
+    for (std::size_t i = begin; i < end; ++i) {
+      const PrimRef& r = refs_[i];
+      for (int axis = 0; axis < 3; ++axis) {  // an axis of zero extent is skipped by the sweep
+        Bin& bin = bins[axis * k + maps[axis].bin(r.centroid)];
+        bin.box.extend(r.box);
         ++bin.count;
       }
     }
@@ -140,7 +167,13 @@ class BinnedSahBuilder {
   Split find_split(std::size_t begin, std::size_t end, const Aabb& box,
                    const Aabb& centroids) const {
     const std::uint32_t k = config_.bin_count;
-    std::vector<Bin> bins(3 * k);
+    // Scratch reused by every node a thread builds: no allocation per node.
+    thread_local std::vector<Bin> bins;
+    thread_local std::vector<float> right_area;
+    thread_local std::vector<std::uint32_t> right_count;
+    bins.assign(3 * k, Bin{});
+    right_area.resize(k);
+    right_count.resize(k);
     constexpr std::size_t parallel_threshold = 1 << 16;
     if (end - begin >= parallel_threshold && config_.threads != 1) {
       // Horizontal parallelism near the root: each chunk bins into its own copy, then merge.
@@ -149,7 +182,8 @@ class BinnedSahBuilder {
       std::vector<std::vector<Bin>> partial(chunks, std::vector<Bin>(3 * k));
       pool_.parallel_for(chunks, 1, config_.threads, [&](std::size_t c0, std::size_t c1) {
         for (std::size_t c = c0; c < c1; ++c)
-          bin_range(begin + c * chunk, std::min(end, begin + (c + 1) * chunk), centroids, partial[c]);
+          bin_range(begin + c * chunk, std::min(end, begin + (c + 1) * chunk), centroids,
+                    partial[c].data());
       });
       for (const auto& p : partial)
         for (std::size_t i = 0; i < bins.size(); ++i) {
@@ -157,18 +191,16 @@ class BinnedSahBuilder {
           bins[i].count += p[i].count;
         }
     } else {
-      bin_range(begin, end, centroids, bins);
+      bin_range(begin, end, centroids, bins.data());
     }
 
     Split best;
     const float area = box.half_area();
-    std::vector<float> right_area(k);
-    std::vector<std::uint32_t> right_count(k);
     for (int axis = 0; axis < 3; ++axis) {
       if (!(centroids.hi[axis] > centroids.lo[axis])) continue;
       const Bin* b = bins.data() + axis * k;
       // Suffix sweep: right side of plane p is bins [p, k).
-      Aabb acc;
+      Box4 acc;
       std::uint32_t count = 0;
       for (std::uint32_t p = k - 1; p >= 1; --p) {
         acc.extend(b[p].box);
@@ -177,7 +209,7 @@ class BinnedSahBuilder {
         right_count[p] = count;
       }
       // Prefix sweep, evaluating each plane.
-      acc = Aabb{};
+      acc = Box4{};
       count = 0;
       for (std::uint32_t p = 1; p < k; ++p) {
         acc.extend(b[p - 1].box);

@@ -35,45 +35,58 @@ inline std::vector<Triangle> make_triangles(const Mesh& mesh) {
   return tris;
 }
 
-/// Per-ray shear constants of the watertight test.
+/// Per-ray shear constants of the watertight test. The paper swaps kx and ky when d[kz] < 0 to
+/// keep the winding for backface culling; this test is two-sided, and the swap would only
+/// negate U, V, W and det exactly, leaving t, u and v bitwise the same, so it is dropped. That
+/// makes the permutation depend on kz alone, a template parameter of the kernels below.
 struct WatertightRay {
   Vec3f org;
-  int kx, ky, kz;      // permutation putting the dominant direction axis last
+  int kz;              // dominant axis of the direction; kx = kz + 1, ky = kz + 2 (mod 3)
   float sx, sy, sz;    // shear and scale mapping the direction to (0, 0, 1)
 
   static WatertightRay make(Vec3f org, Vec3f dir) {
-    const Vec3f a{std::abs(dir.x), std::abs(dir.y), std::abs(dir.z)};
     WatertightRay r;
     r.org = org;
-    r.kz = largest_axis(a);
-    r.kx = (r.kz + 1) % 3;
-    r.ky = (r.kx + 1) % 3;
-    if (dir[r.kz] < 0.0f) std::swap(r.kx, r.ky);  // keep the winding, hence the sign of det
-    r.sx = dir[r.kx] / dir[r.kz];
-    r.sy = dir[r.ky] / dir[r.kz];
+    r.kz = largest_axis({std::abs(dir.x), std::abs(dir.y), std::abs(dir.z)});
+    const int kx = (r.kz + 1) % 3, ky = (r.kz + 2) % 3;
+    r.sx = dir[kx] / dir[r.kz];
+    r.sy = dir[ky] / dir[r.kz];
     r.sz = 1.0f / dir[r.kz];
     return r;
   }
 };
 
+/// Calls f.template operator()<KZ>() with the ray's dominant axis as a constant, so that a
+/// whole kernel is instantiated per axis and the per-triangle code selects no components.
+template <typename F>
+HITSCAN_INLINE decltype(auto) with_dominant_axis(const WatertightRay& r, F&& f) {
+  switch (r.kz) {
+    case 0: return f.template operator()<0>();
+    case 1: return f.template operator()<1>();
+    default: return f.template operator()<2>();
+  }
+}
+
 struct TriangleHit {
   float t, u, v;
 };
 
-/// True when the ray hits the triangle at tmin < t < tmax; then fills hit.
+/// True when the ray hits the triangle at tmin < t < tmax; then fills hit. KZ must be r.kz.
+template <int KZ>
 HITSCAN_INLINE bool intersect_triangle(const WatertightRay& r, const Triangle& tri, float tmin,
                                        float tmax, TriangleHit& hit) {
+  constexpr int KX = (KZ + 1) % 3, KY = (KZ + 2) % 3;
   const Vec3f a = tri.p0 - r.org, b = tri.p1 - r.org, c = tri.p2 - r.org;
-  const float az = a[r.kz], bz = b[r.kz], cz = c[r.kz];
-  const float ax = a[r.kx] - r.sx * az, ay = a[r.ky] - r.sy * az;
-  const float bx = b[r.kx] - r.sx * bz, by = b[r.ky] - r.sy * bz;
-  const float cx = c[r.kx] - r.sx * cz, cy = c[r.ky] - r.sy * cz;
+  const float az = a[KZ], bz = b[KZ], cz = c[KZ];
+  const float ax = a[KX] - r.sx * az, ay = a[KY] - r.sy * az;
+  const float bx = b[KX] - r.sx * bz, by = b[KY] - r.sy * bz;
+  const float cx = c[KX] - r.sx * cz, cy = c[KY] - r.sy * cz;
 
   float u = cx * by - cy * bx;
   float v = ax * cy - ay * cx;
   float w = bx * ay - by * ax;
   // Exactly on an edge in float: decide in double, where the products are exact.
-  if (u == 0.0f || v == 0.0f || w == 0.0f) {
+  if (u == 0.0f || v == 0.0f || w == 0.0f) [[unlikely]] {
     u = static_cast<float>(double(cx) * double(by) - double(cy) * double(bx));
     v = static_cast<float>(double(ax) * double(cy) - double(ay) * double(cx));
     w = static_cast<float>(double(bx) * double(ay) - double(by) * double(ax));
@@ -88,6 +101,12 @@ HITSCAN_INLINE bool intersect_triangle(const WatertightRay& r, const Triangle& t
   // u, v, w are the weights of p0, p1, p2; report those of p1 and p2.
   hit = {t, v * inv_det, w * inv_det};
   return true;
+}
+
+/// The same with the axis chosen at run time (tests and one-off queries).
+HITSCAN_INLINE bool intersect_triangle(const WatertightRay& r, const Triangle& tri, float tmin,
+                                       float tmax, TriangleHit& hit) {
+  return with_dominant_axis(r, [&]<int KZ>() { return intersect_triangle<KZ>(r, tri, tmin, tmax, hit); });
 }
 
 }  // namespace hitscan

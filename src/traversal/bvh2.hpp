@@ -11,12 +11,11 @@
 
 namespace hitscan {
 
-/// tris[k] is the triangle of bvh.prim_ids[k] (leaf order, for locality).
-template <typename Policy, typename Counters>
-void trace_bvh2(const Bvh2& bvh, std::span<const Triangle> tris, RayQuery& q, Counters& counters) {
-  if (bvh.nodes.empty()) return;
+/// The kernel for rays whose dominant axis is KZ (see with_dominant_axis).
+template <typename Policy, int KZ, typename Counters>
+void trace_bvh2(const Bvh2& bvh, std::span<const Triangle> tris, const WatertightRay& wr,
+                RayQuery& q, Counters& counters) {
   const BoxRay br = BoxRay::make(q.org, q.dir);
-  const WatertightRay wr = WatertightRay::make(q.org, q.dir);
   const bool negative[3] = {q.dir.x < 0.0f, q.dir.y < 0.0f, q.dir.z < 0.0f};
   const Bvh2Node* nodes = bvh.nodes.data();
 
@@ -36,11 +35,19 @@ void trace_bvh2(const Bvh2& bvh, std::span<const Triangle> tris, RayQuery& q, Co
         continue;
       }
       for (std::uint32_t k = n.index; k < n.index + n.count; ++k)
-        if (test_triangle<Policy>(wr, tris[k], bvh.prim_ids[k], q, counters)) return;
+        if (test_triangle<Policy, KZ>(wr, tris[k], bvh.prim_ids[k], q, counters)) return;
     }
     if (top == 0) return;
     current = stack[--top];
   }
+}
+
+/// tris[k] is the triangle of bvh.prim_ids[k] (leaf order, for locality).
+template <typename Policy, typename Counters>
+void trace_bvh2(const Bvh2& bvh, std::span<const Triangle> tris, RayQuery& q, Counters& counters) {
+  if (bvh.nodes.empty()) return;
+  const WatertightRay wr = WatertightRay::make(q.org, q.dir);
+  with_dominant_axis(wr, [&]<int KZ>() { trace_bvh2<Policy, KZ>(bvh, tris, wr, q, counters); });
 }
 
 }  // namespace hitscan

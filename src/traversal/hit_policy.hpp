@@ -41,12 +41,12 @@ struct RayQuery {
 };
 
 /// Tests one triangle and records the hit; returns true when the policy says stop.
-template <typename Policy, typename Counters>
+template <typename Policy, int KZ, typename Counters>
 HITSCAN_INLINE bool test_triangle(const WatertightRay& wr, const Triangle& tri, std::uint32_t id,
                                   RayQuery& q, Counters& counters) {
   counters.triangle();
   TriangleHit h;
-  if (!intersect_triangle(wr, tri, q.tmin, q.tmax, h)) return false;
+  if (!intersect_triangle<KZ>(wr, tri, q.tmin, q.tmax, h)) return false;
   q.hit = h;
   q.prim = id;
   q.tmax = h.t;
