@@ -1,5 +1,7 @@
 """Timing harness: build time and MRays/s per structure and ray kind, agreement with naive,
-and Embree 4 (embreex) measured side by side in the same run (docs/benchmarks.md).
+and Embree 4 (embreex) measured side by side in the same run (docs/benchmarks.md); next to
+them each tree's SAH cost and EPO, and the work per ray it predicts against the work counted
+(nodes visited, triangles tested) in one extra, untimed run of each ray kind.
 
     result = run_bench(hitscan.load("bunny"), compare_embree=True)
     print(format_tables(result))
@@ -22,6 +24,7 @@ from ._core import HitscanError
 from .api import Hits, build, structures as registered_structures
 from .camera import make_camera
 from .rays import KINDS, make_rays
+from .stats import build_kwargs, costs_text, quality
 
 #: naive is timed on at most this many ray-triangle pairs per ray kind, to keep runs short.
 NAIVE_PAIRS = 1e8
@@ -148,15 +151,31 @@ def _check(mesh, structures, kinds, repeat, threads, size):
         raise HitscanError(f"bench: size {size[0]}x{size[1]}; expected at least 1x1")
 
 
+def counted_cost(scene, rs, threads=None) -> dict:
+    """Mean work per ray of one counted run of rs through scene: nodes_visited, boxes_tested,
+    triangles_tested over all rays, and in "in_root" over the rays_in_root that entered the
+    root box (what the SAH predicts; every ray for a structure without a tree)."""
+    _, c = rs.trace_counted(scene, threads)
+    in_root = c.nodes_visited > 0 if scene.stats().get("nodes") else np.ones(len(rs), bool)
+    n = int(in_root.sum())
+    return {"rays": len(rs), **c.mean(), "rays_in_root": n,
+            "in_root": {k: float(getattr(c, k)[in_root].mean()) if n else 0.0
+                        for k in c.__slots__}}
+
+
 def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0),
               compare_embree: bool = False, size=(1024, 768), progress: bool = False,
-              camera=None, name: str | None = None) -> dict:
+              camera=None, name: str | None = None, build_options: dict | None = None) -> dict:
     """Measure every structure (at each thread count) and, optionally, Embree on the same rays.
 
     mesh: a hitscan.Mesh. structures: names (default: default_structures(mesh)). kinds: ray
     kinds from rays.KINDS. repeat: timed runs (and builds) per figure, after one warm-up run.
     threads: thread counts, 0 = all cores. size: (width, height) of the primary rays; random
-    rays are as many. camera: None (default view) or (eye, target). Returns a JSON-ready dict.
+    rays are as many. camera: None (default view) or (eye, target). build_options: keyword
+    arguments of hitscan.build() (preset, max_leaf_size, min_leaf_size, bin_count,
+    traversal_cost, intersection_cost) applied to every structure measured. Each structure's
+    rays are also run once with counters (not timed) for the measured cost per ray.
+    Returns a JSON-ready dict.
     """
     from tqdm import tqdm
 
@@ -164,12 +183,13 @@ def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0
     kinds = [k for k in KINDS if k in kinds]  # canonical order
     size = (int(size[0]), int(size[1]))
     _check(mesh, structures, kinds, repeat, threads, size)
+    options = build_kwargs(build_options)
     repeat = int(repeat)
     # Distinct thread counts, 0 resolved to the cores we have (1 and 0 coincide on 1 core).
     thread_counts = list(dict.fromkeys(int(t) or cores() for t in threads))
     embree_ok, embree_info = embree_status() if compare_embree else (False, "not requested")
 
-    steps = (len(structures) * len(thread_counts) * (1 + len(kinds)) + 2 + len(structures)
+    steps = (len(structures) * len(thread_counts) * (1 + len(kinds)) + 2 + 2 * len(structures)
              + (1 + len(kinds) if embree_ok else 0))
     bar = tqdm(total=steps, desc="rays", file=sys.stderr, disable=not progress, leave=False,
                unit="step")
@@ -178,12 +198,14 @@ def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0
         bar.set_description(desc)
         bar.update(1)
 
-    # One fast build finds the primary hits the secondary rays start from; all structures then
-    # trace identical rays.
-    tracer = next((s for s in ("bvh2.median", *registered_structures()) if s != "naive"
-                   and s in registered_structures()), "naive")
+    # One build of the library's default structure (default options, whatever build_options
+    # say) finds the primary hits the secondary rays start from; all structures then trace
+    # identical rays.
     start = time.perf_counter()
-    ray_sets = make_rays(mesh, build(mesh, structure=tracer), size[0], size[1], kinds, camera)
+    tracer_scene = build(mesh)
+    ray_sets = make_rays(mesh, tracer_scene, size[0], size[1], kinds, camera)
+    tracer = tracer_scene.structure
+    del tracer_scene
     rays_seconds = time.perf_counter() - start
     step("reference")
 
@@ -194,7 +216,7 @@ def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0
     step("reference")
 
     naive_rays = max(1, int(NAIVE_PAIRS // max(mesh.triangle_count, 1)))
-    rows, agree = [], {}
+    rows, agree, cost = [], {}, {}
     for name_ in structures:
         timed_sets = ray_sets
         if name_ == "naive":
@@ -205,15 +227,13 @@ def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0
 
             def build_once():
                 nonlocal scene
-                scene = build(mesh, structure=name_, threads=t)
+                scene = build(mesh, structure=name_, threads=t, **options)
 
             build_s = _median_seconds(build_once, repeat, warmup=False)
             bar.update(1)
-            stats = scene.stats()
-            row = {"structure": name_, "threads": t, "build_seconds": build_s,
-                   "memory_bytes": stats.get("memory_bytes"),
-                   "bytes_per_triangle": stats.get("memory_bytes", 0) / max(mesh.triangle_count, 1),
-                   "depth": stats.get("depth"), "nodes": stats.get("nodes"),
+            bar.set_description(f"{name_} stats, {t} thr")
+            stats = scene.stats()  # the first call computes EPO; not part of the build time
+            row = {"structure": name_, "threads": t, "build_seconds": build_s, **quality(stats),
                    "subset": name_ == "naive" and any(
                        len(timed_sets[k]) < len(ray_sets[k]) for k in kinds),
                    "rays": {}, "seconds": {}, "mrays": {}}
@@ -229,6 +249,14 @@ def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0
         agree[name_] = {k: agreement(reference[k], check_sets[k].trace(scene), rs.query)
                         for k, rs in check_sets.items()}
         step(f"{name_} agreement")
+        # Counted runs: once per kind, on the rays timed, apart from (after) the timed runs.
+        cost[name_] = {
+            "subset": row["subset"],
+            "predicted": {"nodes_per_ray": stats.get("predicted_nodes_per_ray"),
+                          "triangles_per_ray": stats.get("predicted_triangles_per_ray")},
+            "measured": {k: counted_cost(scene, timed_sets[k], thread_counts[-1])
+                         for k in kinds}}
+        step(f"{name_} counters")
 
     embree = {"requested": bool(compare_embree), "available": embree_ok, "info": embree_info}
     if embree_ok:
@@ -240,8 +268,8 @@ def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0
             peer = EmbreePeer(mesh)
 
         row = {"structure": EMBREE, "threads": 1, "build_seconds":
-               _median_seconds(build_embree, repeat, warmup=False), "memory_bytes": None,
-               "bytes_per_triangle": None, "depth": None, "nodes": None, "subset": False,
+               _median_seconds(build_embree, repeat, warmup=False),
+               **{k: None for k in quality({})}, "subset": False,
                "rays": {}, "seconds": {}, "mrays": {}}
         bar.update(1)
         for k in kinds:
@@ -269,13 +297,15 @@ def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0
         "camera": {"eye": [float(c) for c in cam.eye], "target": [float(c) for c in cam.target],
                    "fov_y": cam.fov_y, "viewpoint": "default" if camera is None else "given"},
         "repeat": repeat, "threads": thread_counts, "threads_requested": [int(t) for t in threads],
+        "build_options": options,
         "kinds": kinds, "rays": {k: len(rs) for k, rs in ray_sets.items()},
         "rays_seconds": rays_seconds, "rays_traced_with": tracer,
         "naive_max_rays": naive_rays,
         "agreement_reference": {"structure": "naive", "rays": {k: len(c) for k, c in
                                                               check_sets.items()},
                                 "t_rtol": T_RTOL},
-        "results": rows, "agreement": agree, "embree": embree, "machine": _machine(),
+        "results": rows, "agreement": agree, "cost_per_ray": cost, "embree": embree,
+        "machine": _machine(),
     }
 
 
@@ -302,6 +332,14 @@ def _label(row, result) -> str:
     return row["structure"] + ("*" if row["subset"] else "")
 
 
+def _cost_cell(m: dict) -> str:
+    cell = f"{_fmt(m['in_root']['nodes_visited'])} / {_fmt(m['in_root']['triangles_tested'])}"
+    if m["rays_in_root"] < m["rays"]:
+        pct = 100 * m["rays_in_root"] / max(m["rays"], 1)
+        cell += f" ({pct:.0f}%)" if pct < 99 else f" ({np.floor(pct * 10) / 10:.1f}%)"
+    return cell
+
+
 def format_tables(result: dict) -> str:
     """The bench result as plain-text tables: speed, ratio to Embree, agreement with naive."""
     kinds = result["kinds"]
@@ -313,11 +351,17 @@ def format_tables(result: dict) -> str:
              f"{m['platform']}; hitscan {m['hitscan']}",
              "rays: " + ", ".join(f"{k} {n:,}" for k, n in result["rays"].items()), ""]
 
-    lines.append("MRays/s (higher is better); build in seconds, median of the builds")
+    opts = result.get("build_options") or {}
+    tree_rows = [r for r in result["results"] if r["structure"] != EMBREE]
+    lines.append("MRays/s (higher is better); build in seconds, median of the builds; SAH cost "
+                 f"and EPO in triangle tests ({costs_text(tree_rows)})"
+                 + ("; build options: " + ", ".join(f"{k} {v}" for k, v in opts.items())
+                    if opts else ""))
     body = [[_label(r, result), str(r["threads"]), _fmt(r["build_seconds"]),
-             _fmt(r["bytes_per_triangle"]), *(_fmt(r["mrays"][k]) for k in kinds)]
+             _fmt(r.get("sah_cost")), _fmt(r.get("epo")), _fmt(r["bytes_per_triangle"]),
+             *(_fmt(r["mrays"][k]) for k in kinds)]
             for r in result["results"]]
-    lines += _table(["structure", "threads", "build s", "B/tri", *kinds], body)
+    lines += _table(["structure", "threads", "build s", "SAH", "EPO", "B/tri", *kinds], body)
     if any(r["subset"] for r in result["results"]):
         lines.append(f"* naive: timed on at most {result['naive_max_rays']:,} rays of each kind "
                      f"(rays x triangles under {NAIVE_PAIRS:.0e})")
@@ -348,4 +392,19 @@ def format_tables(result: dict) -> str:
                                   if a[f] is not None))
         body.append(["embree (embreex)" if s == EMBREE else s, *cells])
     lines += _table(["structure", *kinds], body)
+
+    cost = result.get("cost_per_ray") or {}
+    if cost:
+        lines.append("")
+        lines.append("cost per ray: measured vs predicted: mean nodes visited / triangles tested "
+                     "per ray that enters the root box, counted in one untimed run; predicted "
+                     "by the SAH, without early termination; (n%): the share of the rays that "
+                     "entered the root box, where not all did")
+        body = []
+        for s, c in cost.items():
+            p = c["predicted"]
+            body.append([s + ("*" if c["subset"] else ""),
+                         f"{_fmt(p['nodes_per_ray'])} / {_fmt(p['triangles_per_ray'])}",
+                         *(_cost_cell(c["measured"][k]) for k in kinds)])
+        lines += _table(["structure", "predicted", *kinds], body)
     return "\n".join(lines)

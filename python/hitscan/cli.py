@@ -1,4 +1,4 @@
-"""The `hitscan` command (also `python -m hitscan`): info, render and bench subcommands.
+"""The `hitscan` command (also `python -m hitscan`): info, render, stats and bench subcommands.
 
 Errors in the input (a bad scene file, an unknown structure, a malformed option) print one
 line, `hitscan: error: ...`, to stderr and exit with status 2; there is no traceback.
@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -62,11 +63,74 @@ def _thread_list(text: str) -> list[int]:
     return [_count(p) for p in _names(text)] or [1, 0]
 
 
+def _cost(text: str) -> float:
+    try:
+        x = float(text)
+        if not math.isfinite(x) or x < 0:
+            raise ValueError
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}; expected a finite number >= 0") from None
+    return x
+
+
+def _positive_cost(text: str) -> float:
+    x = _cost(text)
+    if x <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r}; expected a finite number > 0")
+    return x
+
+
+def _add_build_options(p) -> None:
+    """The build options of hitscan.build(), for every structure a command builds."""
+    from .api import presets
+
+    g = p.add_argument_group("build options (applied to every structure built; see "
+                             "hitscan.presets())")
+    g.add_argument("--preset", choices=list(presets()), default=None,
+                   help="preset whose options the others override (default: balanced)")
+    g.add_argument("--max-leaf-size", type=_positive, default=None, metavar="N",
+                   help="max triangles per leaf (1..65535)")
+    g.add_argument("--min-leaf-size", type=_positive, default=None, metavar="N",
+                   help="SAH builders: nodes this small become leaves (1..max leaf size)")
+    g.add_argument("--bin-count", type=_count, default=None, metavar="K",
+                   help="bvh2.binned: bins per axis (2..4096)")
+    g.add_argument("--traversal-cost", type=_cost, default=None, metavar="C",
+                   help="SAH cost of an inner node, in triangle tests (>= 0)")
+    g.add_argument("--intersection-cost", type=_positive_cost, default=None, metavar="C",
+                   help="SAH cost of a triangle test (> 0)")
+
+
+def _build_options(command: str, args) -> dict:
+    """The build options given on the command line, checked by the library on a one-triangle
+    mesh before any real work, so that a bad value is reported at once."""
+    from .api import build
+    from ._core import HitscanError
+    from .stats import BUILD_OPTIONS
+
+    options = {k: getattr(args, k) for k in BUILD_OPTIONS if getattr(args, k, None) is not None}
+    try:
+        build([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]], threads=1, **options)
+    except HitscanError as exc:
+        raise UsageError(f"{command}: {str(exc).replace('build(): ', '', 1)}") from None
+    return options
+
+
+def _check_structures(command: str, names) -> None:
+    from .api import structures
+
+    known = structures()
+    for s in names:
+        if s not in known:
+            raise UsageError(f"{command}: unknown structure {s!r}; expected some of "
+                             f"{', '.join(known)}")
+
+
 def _parser() -> argparse.ArgumentParser:
     from . import __version__
 
     p = _Parser(prog="hitscan", description="Ray casting against triangle meshes: scene "
-                "information, a shaded render, and benchmarks of every acceleration structure.")
+                "information, a shaded render, tree quality and benchmarks of every "
+                "acceleration structure.")
     p.add_argument("--version", action="version", version=f"hitscan {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True,
                            parser_class=_Parser)
@@ -83,8 +147,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("scene", nargs="?", default=DEFAULT_SCENE, metavar="SCENE", help=SCENE_HELP)
     r.add_argument("-o", "--output", default="render.png", metavar="PNG",
                    help="output file (default: render.png)")
-    r.add_argument("--structure", default="bvh2.median", metavar="NAME",
-                   help="acceleration structure (default: bvh2.median; see `hitscan bench`)")
+    r.add_argument("--structure", default=None, metavar="NAME",
+                   help="acceleration structure (default: the library's, bvh2.binned; see "
+                   "`hitscan bench`)")
     r.add_argument("--size", type=_size, default=(1024, 768), metavar="WxH",
                    help="image size (default: 1024x768)")
     r.add_argument("--threads", type=_count, default=0, metavar="N",
@@ -92,6 +157,21 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--camera", default="outside", metavar="VIEW",
                    help="outside (default), inside (the interior view of sibenik or "
                    "crytek_sponza) or eye/target as --camera=ex,ey,ez/tx,ty,tz")
+
+    st = sub.add_parser("stats", help="tree quality of each structure: SAH cost, EPO, shape",
+                        description="Build each structure and print its build time, nodes, "
+                        "leaves, depth, memory, SAH cost and EPO (in units of one ray/triangle "
+                        "test, with the traversal and intersection costs given), the SAH's "
+                        "predicted nodes and triangles per ray, and the leaf size histogram.")
+    st.add_argument("scene", nargs="?", default=DEFAULT_SCENE, metavar="SCENE", help=SCENE_HELP)
+    st.add_argument("--structure", action="append", default=None, metavar="NAME",
+                    dest="structure_list", help="a structure to build (repeatable)")
+    st.add_argument("--structures", type=_names, default=None, metavar="A,B",
+                    help="comma-separated structures (default: every registered one but naive)")
+    st.add_argument("--threads", type=_count, default=0, metavar="N",
+                    help="build threads (default: 0 = all cores)")
+    st.add_argument("--json", default=None, metavar="FILE", help="also write every figure as JSON")
+    _add_build_options(st)
 
     b = sub.add_parser("bench", help="benchmark structures on the four ray kinds",
                        description="Build each structure and time it on the benchmark rays "
@@ -118,9 +198,11 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--json", default=None, metavar="FILE", help="also write every figure as JSON")
     b.add_argument("--no-progress", action="store_true",
                    help="no progress bar (it is shown on stderr when that is a terminal)")
+    _add_build_options(b)
 
     info.set_defaults(run=_cmd_info)
     r.set_defaults(run=_cmd_render)
+    st.set_defaults(run=_cmd_stats)
     b.set_defaults(run=_cmd_bench)
     return p
 
@@ -145,13 +227,12 @@ def _cmd_info(args) -> int:
 
 
 def _cmd_render(args) -> int:
-    from .api import build, structures
+    from .api import build
     from .camera import parse_viewpoint
     from .render import render_timed, save_png
 
-    if args.structure not in structures():
-        raise UsageError(f"render: unknown structure {args.structure!r}; expected one of "
-                         f"{', '.join(structures())}")
+    if args.structure is not None:
+        _check_structures("render", [args.structure])
     viewpoint = parse_viewpoint(args.camera, args.scene)
     mesh = _load(args.scene)
     start = time.perf_counter()
@@ -160,27 +241,47 @@ def _cmd_render(args) -> int:
     w, h = args.size
     res = render_timed(scene, w, h, viewpoint)
     save_png(res.image, args.output)
-    print(f"{args.output}: {w}x{h}, {args.structure}, {mesh.triangle_count:,} triangles; "
+    print(f"{args.output}: {w}x{h}, {scene.structure}, {mesh.triangle_count:,} triangles; "
           f"build {build_s:.3f} s; {res.rays:,} rays in {res.seconds:.3f} s = "
           f"{res.rays / max(res.seconds, 1e-9) / 1e6:.2f} MRays/s")
     return 0
 
 
+def _write_json(path, result) -> None:
+    with open(path, "w") as f:
+        json.dump(result, f, indent=2)
+    print(f"wrote {path}")
+
+
+def _cmd_stats(args) -> int:
+    from .stats import collect, format_table
+
+    names = list(dict.fromkeys((args.structure_list or []) + (args.structures or [])))
+    if (args.structure_list is not None or args.structures is not None) and not names:
+        raise UsageError("stats: --structure and --structures need at least one name")
+    _check_structures("stats", names)
+    options = _build_options("stats", args)
+    mesh = _load(args.scene)
+    result = collect(mesh, names or None, options, threads=args.threads,
+                     name=os.path.basename(str(args.scene)))
+    print(format_table(result))
+    if args.json:
+        _write_json(args.json, result)
+    return 0
+
+
 def _cmd_bench(args) -> int:
-    from .api import structures
     from .bench import default_structures, embree_status, format_tables, run_bench
     from .camera import parse_viewpoint
     from .rays import KINDS
 
-    known = structures()
-    for s in args.structures or []:
-        if s not in known:
-            raise UsageError(f"bench: unknown structure {s!r}; expected some of {', '.join(known)}")
+    _check_structures("bench", args.structures or [])
     for k in args.kinds or []:
         if k not in KINDS:
             raise UsageError(f"bench: unknown ray kind {k!r}; expected some of {', '.join(KINDS)}")
     if args.structures == [] or args.kinds == []:
         raise UsageError("bench: --structures and --kinds need at least one name")
+    options = _build_options("bench", args)
     viewpoint = parse_viewpoint(args.camera, args.scene)
     mesh = _load(args.scene)
     if args.compare == "embree":
@@ -191,14 +292,12 @@ def _cmd_bench(args) -> int:
     result = run_bench(mesh, args.structures or default_structures(mesh), args.kinds or KINDS,
                        args.repeat, args.threads, args.compare == "embree", args.size,
                        progress=sys.stderr.isatty() and not args.no_progress, camera=viewpoint,
-                       name=os.path.basename(str(args.scene)))
+                       name=os.path.basename(str(args.scene)), build_options=options)
     result["wall_seconds"] = time.perf_counter() - start
     print(format_tables(result))
     print(f"\nbench took {result['wall_seconds']:.1f} s")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(result, f, indent=2)
-        print(f"wrote {args.json}")
+        _write_json(args.json, result)
     return 0
 
 

@@ -1,10 +1,12 @@
 """The four deterministic benchmark ray sets of docs/benchmarks.md: primary, shadow, diffuse, random.
 
-    sets = make_rays(mesh, scene, 1024, 768)        # {"primary": RaySet, "shadow": ..., ...}
+    sets = make_rays(mesh, None, 1024, 768)         # {"primary": RaySet, "shadow": ..., ...}
     hits = sets["primary"].trace(scene)
+    hits, counters = sets["primary"].trace_counted(scene)   # also the work per ray
 
 Shadow and diffuse rays start at the primary hits, so making them traces the primary rays
-once through the given scene; every structure is then measured on the same rays.
+once, through the given scene or (None) the library's default structure; every structure is
+then measured on the same rays.
 """
 
 from __future__ import annotations
@@ -53,6 +55,15 @@ class RaySet:
         """Run the set's query: Hits for "intersect", a bool array for "occluded"."""
         run = scene.intersect if self.query == "intersect" else scene.occluded
         return run(self.origins, self.directions, self.tmin, self.tmax, threads=threads)
+
+    def trace_counted(self, scene, threads=None):
+        """trace() through the counting kernels: (Hits or bool array, TraversalCounters)."""
+        if self.query == "intersect":
+            hits = scene.intersect(self.origins, self.directions, self.tmin, self.tmax,
+                                   threads=threads, stats=True)
+            return hits, hits.counters
+        return scene.occluded(self.origins, self.directions, self.tmin, self.tmax,
+                              threads=threads, stats=True)
 
 
 def strided_index(n: int, count: int) -> np.ndarray:
@@ -135,12 +146,14 @@ def surface_points(mesh, primary: RaySet, hits):
     return p, n, hit
 
 
-def make_rays(mesh, scene, width: int = 1024, height: int = 768, kinds=KINDS, camera=None,
-              threads=None) -> dict[str, RaySet]:
+def make_rays(mesh, scene=None, width: int = 1024, height: int = 768, kinds=KINDS,
+              camera=None, threads=None) -> dict[str, RaySet]:
     """The requested ray kinds for mesh, in KINDS order.
 
     scene: a built hitscan.Scene of mesh, used once to find the primary hits that the shadow
-    and diffuse rays start from. camera: None (the default camera), (eye, target) or a Camera.
+    and diffuse rays start from; None builds the library's default structure (with the default
+    options) when shadow or diffuse rays are asked for. camera: None (the default camera),
+    (eye, target) or a Camera.
     """
     unknown = [k for k in kinds if k not in KINDS]
     if unknown:
@@ -151,6 +164,10 @@ def make_rays(mesh, scene, width: int = 1024, height: int = 768, kinds=KINDS, ca
     o, d = cam.rays()
     out["primary"] = primary = ray_set("primary", o, d, np.inf, "intersect")
     if {"shadow", "diffuse"} & set(kinds):
+        if scene is None:
+            from .api import build
+
+            scene = build(mesh, threads=0 if threads is None else threads)
         p, n, _ = surface_points(mesh, primary, primary.trace(scene, threads))
         _, side = scene_frame(mesh.bounds)
         start = p + 1e-4 * side * n  # lift off the surface so the ray cannot hit its own face

@@ -41,7 +41,7 @@ def test_camera_default_view(bunny):
 def test_ray_sets_are_deterministic(bunny):
     scene = hitscan.build(bunny)
     a = make_rays(bunny, scene, 32, 24)
-    b = make_rays(bunny, scene, 32, 24)
+    b = make_rays(bunny, None, 32, 24)  # None: the default structure, the same rays
     assert list(a) == list(KINDS)
     for k in KINDS:
         assert np.array_equal(a[k].origins, b[k].origins)
@@ -89,6 +89,31 @@ def test_run_bench_in_process(bunny):
             assert a["hit"] == 1.0 and a["t"] in (1.0, None) and a["prim"] in (1.0, None)
     table = bench.format_tables(r)
     assert "MRays/s" in table and "agreement with naive" in table
+    assert "cost per ray: measured vs predicted" in table
+    assert r["rays_traced_with"] == hitscan.build(bunny).structure
+    for row in r["results"]:
+        assert row["sah_cost"] > 0 and row["epo"] >= 0
+        assert row["traversal_cost"] == row["intersection_cost"] == 1.0
+    cost = r["cost_per_ray"]
+    assert list(cost) == names
+    for name, c in cost.items():
+        assert c["predicted"]["nodes_per_ray"] >= 0 and c["predicted"]["triangles_per_ray"] > 0
+        for k in KINDS:
+            m = c["measured"][k]
+            assert m["rays"] == r["rays"][k] and 0 < m["rays_in_root"] <= m["rays"]
+            assert m["in_root"]["triangles_tested"] >= m["triangles_tested"] > 0, (name, k)
+            if name != "naive":
+                assert m["in_root"]["nodes_visited"] >= 1 and m["boxes_tested"] >= 1
+    naive = cost["naive"]["measured"]
+    assert naive["primary"]["triangles_tested"] == bunny.triangle_count
+    assert naive["primary"]["nodes_visited"] == 0
+    assert naive["shadow"]["triangles_tested"] <= bunny.triangle_count  # any hit stops early
+    # The SAH trees do less work per ray than the median split, as predicted.
+    for k in ("diffuse", "random"):
+        assert (cost["bvh2.binned"]["measured"][k]["triangles_tested"]
+                < cost["bvh2.median"]["measured"][k]["triangles_tested"])
+    assert (cost["bvh2.binned"]["predicted"]["triangles_per_ray"]
+            < cost["bvh2.median"]["predicted"]["triangles_per_ray"])
 
 
 def test_bench_cli_json(tmp_path):
@@ -98,7 +123,9 @@ def test_bench_cli_json(tmp_path):
                        timeout=300)
     assert p.returncode == 0, p.stderr
     assert "MRays/s" in p.stdout and "bvh2.median" in p.stdout
+    assert "cost per ray: measured vs predicted" in p.stdout
     r = json.loads(out.read_text())
+    assert set(r["cost_per_ray"]) == set(hitscan.structures()) and r["build_options"] == {}
     assert r["triangles"] == 69451 and r["size"] == [32, 24] and r["repeat"] == 1
     assert r["machine"]["cpu_count"] >= 1 and r["machine"]["platform"]
     assert set(r["rays"]) == set(KINDS)
@@ -141,3 +168,46 @@ def test_bench_without_embreex(monkeypatch, capsys):
     captured = capsys.readouterr()
     assert "continuing without Embree" in captured.err
     assert "Embree: not measured" in captured.out
+
+
+def test_bench_build_options(tmp_path, capsys):
+    """Build options reach every structure; the third table compares counted with predicted."""
+    out = tmp_path / "o.json"
+    assert main(["bench", *SMALL, "--structures", "bvh2.median,bvh2.sweep,bvh2.binned",
+                 "--kinds", "primary,shadow", "--bin-count", "4", "--max-leaf-size", "8",
+                 "--traversal-cost", "3", "--no-progress", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "traversal cost 3, intersection cost 1" in text
+    assert "max_leaf_size 8" in text and "bin_count 4" in text
+    lines = text.splitlines()
+    header = next(line for line in lines if line.startswith("structure ") and "SAH" in line)
+    assert header.split()[:6] == ["structure", "threads", "build", "s", "SAH", "EPO"]
+    i = next(i for i, line in enumerate(lines) if line.startswith("cost per ray"))
+    assert lines[i + 1].split() == ["structure", "predicted", "primary", "shadow"]
+    assert [line.split()[0] for line in lines[i + 2:i + 5]] == ["bvh2.median", "bvh2.sweep",
+                                                                 "bvh2.binned"]
+    r = json.loads(out.read_text())
+    assert r["build_options"] == {"max_leaf_size": 8, "bin_count": 4, "traversal_cost": 3.0}
+    for row in r["results"]:
+        assert row["traversal_cost"] == 3.0
+        assert len(row["leaf_size_histogram"]) <= 9  # no leaf over 8 triangles
+    assert set(r["cost_per_ray"]["bvh2.binned"]["measured"]) == {"primary", "shadow"}
+
+
+def test_counted_runs_apart_from_timed_runs(bunny, monkeypatch):
+    """The timed runs never ask for counters; each structure's rays are counted once per kind."""
+    calls = []
+    for query in ("intersect", "occluded"):
+        original = getattr(hitscan.Scene, query)
+
+        def wrapped(self, *args, _original=original, stats=False, **kwargs):
+            calls.append((self.structure, stats))
+            return _original(self, *args, stats=stats, **kwargs)
+
+        monkeypatch.setattr(hitscan.Scene, query, wrapped)
+    r = bench.run_bench(bunny, ["bvh2.binned"], ["primary", "shadow"], repeat=2, threads=[1],
+                        size=(16, 12))
+    binned = [stats for s, stats in calls if s == "bvh2.binned"]
+    assert sum(binned) == 2  # one counted run per kind
+    assert binned.count(False) >= 2 * (1 + 2)  # warm-up and timed runs, uncounted
+    assert r["cost_per_ray"]["bvh2.binned"]["measured"]["primary"]["rays"] == 16 * 12

@@ -1,5 +1,6 @@
 """The `hitscan` command, run both in-process (main([...])) and as `python -m hitscan`."""
 
+import json
 import subprocess
 import sys
 
@@ -7,9 +8,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
+import hitscan
 from hitscan.cli import main
 
-COMMANDS = ["info", "render", "bench"]
+COMMANDS = ["info", "render", "stats", "bench"]
 
 
 def run(args, cwd):
@@ -67,12 +69,19 @@ def test_render_writes_png(tmp_path, capsys):
     assert len(np.unique(img.reshape(-1, 3), axis=0)) > 10  # shaded, not one flat colour
 
 
-def test_render_naive_matches_bvh(tmp_path):
-    """The same rays through two structures give the same picture."""
-    for s in ("naive", "bvh2.median"):
+def test_render_naive_matches_bvh(tmp_path, capsys):
+    """The same rays through every structure give the same picture; without --structure,
+    render uses the library's default."""
+    for s in hitscan.structures():
         assert main(["render", "-o", str(tmp_path / f"{s}.png"), "--size", "40x30",
                      "--structure", s]) == 0
-    assert np.array_equal(read_png(tmp_path / "naive.png"), read_png(tmp_path / "bvh2.median.png"))
+    capsys.readouterr()
+    assert main(["render", "-o", str(tmp_path / "default.png"), "--size", "40x30"]) == 0
+    default = hitscan.build(np.eye(3), [[0, 1, 2]]).structure
+    assert f", {default}, " in capsys.readouterr().out
+    ref = read_png(tmp_path / "naive.png")
+    for s in [*hitscan.structures(), "default"]:
+        assert np.array_equal(ref, read_png(tmp_path / f"{s}.png")), s
 
 
 def test_render_subprocess(tmp_path):
@@ -94,6 +103,21 @@ BAD = [
     (["bench", "--structures", "naive,nope"], "unknown structure 'nope'"),
     (["bench", "--kinds", "primary,sideways"], "unknown ray kind 'sideways'"),
     (["render", "--structure", "nope"], "unknown structure 'nope'"),
+    (["stats", "--structures", "bvh2.median,nope"], "unknown structure 'nope'"),
+    (["stats", "--structure", "nope"], "unknown structure 'nope'"),
+    (["stats", "--structures", ","], "at least one name"),
+    (["stats", "--bin-count", "1"], "bin_count = 1"),
+    (["stats", "--bin-count", "x"], "--bin-count"),
+    (["stats", "--max-leaf-size", "0"], "--max-leaf-size"),
+    (["stats", "--max-leaf-size", "70000"], "max_leaf_size = 70000"),
+    (["stats", "--min-leaf-size", "9"], "min_leaf_size = 9"),
+    (["stats", "--traversal-cost", "-1"], "--traversal-cost"),
+    (["stats", "--traversal-cost", "nan"], "--traversal-cost"),
+    (["stats", "--intersection-cost", "0"], "--intersection-cost"),
+    (["stats", "--preset", "x"], "--preset"),
+    (["stats", "no/such/scene.ply"], "no such file"),
+    (["bench", "--bin-count", "5000"], "bin_count = 5000"),
+    (["bench", "--preset", "slow"], "--preset"),
     (["render", "--size", "64"], "WIDTHxHEIGHT"),
     (["bench", "--repeat", "0"], "--repeat"),
     (["bench", "--threads", "1,x"], "--threads"),
@@ -120,8 +144,78 @@ def test_unreadable_file(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("args", [["info", "no/such/scene.ply"],
-                                  ["bench", "--structures", "nope"]])
+                                  ["bench", "--structures", "nope"],
+                                  ["stats", "--bin-count", "0"]])
 def test_errors_subprocess(args, tmp_path):
     p = run(args, tmp_path)
     assert p.returncode == 2
     assert_one_line_error(p.stderr)
+
+
+def stats_rows(out):
+    """The table rows of `hitscan stats` output, by structure name."""
+    lines = out.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("structure "))
+    rows = {}
+    for line in lines[start + 1:]:
+        if not line.strip() or line.startswith("wrote "):
+            break
+        rows[line.split()[0]] = line
+    return rows
+
+
+def test_stats_default_structures(capsys):
+    assert main(["stats"]) == 0
+    out = capsys.readouterr().out
+    assert "69,451 triangles" in out and "traversal cost 1, intersection cost 1" in out
+    header = next(line for line in out.splitlines() if line.startswith("structure "))
+    for column in ("build s", "nodes", "leaves", "depth max/avg", "B/tri", "SAH cost", "EPO",
+                   "pred nodes/ray", "pred tris/ray", "leaf sizes"):
+        assert column in header
+    rows = stats_rows(out)
+    assert list(rows) == [s for s in hitscan.structures() if s != "naive"]
+    assert {"bvh2.median", "bvh2.sweep", "bvh2.binned"} <= set(rows)
+    assert " 2:" in rows["bvh2.binned"] and " 4:" in rows["bvh2.binned"]
+
+
+def test_stats_options_and_json(tmp_path, capsys):
+    out = tmp_path / "s.json"
+    assert main(["stats", "bunny", "--structures", "naive,bvh2.binned", "--structure",
+                 "bvh2.median", "--bin-count", "4", "--max-leaf-size", "8", "--traversal-cost",
+                 "2", "--intersection-cost", "0.5", "--threads", "1", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "traversal cost 2, intersection cost 0.5" in text and f"wrote {out}" in text
+    assert list(stats_rows(text)) == ["bvh2.median", "naive", "bvh2.binned"]
+    r = json.loads(out.read_text())
+    assert r["triangles"] == 69451 and r["scene"] == "bunny"
+    assert r["build_options"] == {"bin_count": 4, "max_leaf_size": 8, "traversal_cost": 2.0,
+                                  "intersection_cost": 0.5}
+    rows = {row["structure"]: row for row in r["structures"]}
+    assert list(rows) == ["bvh2.median", "naive", "bvh2.binned"]
+    for name, row in rows.items():
+        assert row["traversal_cost"] == 2.0 and row["intersection_cost"] == 0.5, name
+        assert row["options"]["bin_count"] == 4 and row["options"]["max_leaf_size"] == 8
+        for key in ("build_seconds", "nodes", "leaves", "depth", "average_leaf_depth",
+                    "bytes_per_triangle", "sah_cost", "epo", "predicted_nodes_per_ray",
+                    "predicted_triangles_per_ray", "leaf_size_histogram"):
+            assert row[key] is not None, (name, key)
+    assert rows["naive"]["nodes"] == 0 and rows["naive"]["leaf_size_histogram"] == []
+    for name in ("bvh2.median", "bvh2.binned"):
+        hist = rows[name]["leaf_size_histogram"]
+        assert sum(hist) == rows[name]["leaves"] and len(hist) <= 9
+        assert sum(k * n for k, n in enumerate(hist)) == 69451
+
+
+def test_stats_preset_fast(capsys):
+    assert main(["stats", "--preset", "fast", "--structures", "bvh2.binned"]) == 0
+    out = capsys.readouterr().out
+    assert "preset fast" in out
+    hist = stats_rows(out)["bvh2.binned"].split("  ")[-1].split()
+    assert max(int(h.split(":")[0]) for h in hist) <= 8  # fast: leaves up to 8 triangles
+
+
+def test_stats_subprocess(tmp_path):
+    p = run(["stats", "bunny", "--structures", "bvh2.binned", "--json", "s.json"], tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert "SAH cost" in p.stdout
+    assert json.loads((tmp_path / "s.json").read_text())["structures"][0]["epo"] > 0

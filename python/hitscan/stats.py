@@ -1,0 +1,128 @@
+"""Tree quality of each structure: SAH cost, EPO, predicted work per ray, shape (`hitscan stats`).
+
+    result = collect(hitscan.load("bunny"), ["bvh2.median", "bvh2.binned"], {"bin_count": 32})
+    print(format_table(result))
+
+The SAH figures come from Scene.stats(); they are in units of one ray/triangle test, with the
+traversal and intersection costs the build used (reported next to them).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .api import build, presets, structures as registered_structures
+
+#: Build options that `hitscan stats` and `hitscan bench` pass on to hitscan.build().
+BUILD_OPTIONS = ("preset", "max_leaf_size", "min_leaf_size", "bin_count", "traversal_cost",
+                 "intersection_cost")
+
+#: The quality figures of Scene.stats() that bench and stats report.
+QUALITY_KEYS = ("nodes", "leaves", "depth", "average_leaf_depth", "memory_bytes",
+                "bytes_per_triangle", "traversal_cost", "intersection_cost", "sah_cost", "epo",
+                "predicted_nodes_per_ray", "predicted_triangles_per_ray", "leaf_size_histogram")
+
+
+def default_structures() -> list[str]:
+    """Every registered structure but naive (it has no tree to judge)."""
+    return [s for s in registered_structures() if s != "naive"]
+
+
+def build_kwargs(options: dict | None) -> dict:
+    """The options given (not None) among BUILD_OPTIONS, for hitscan.build(**kwargs)."""
+    return {k: v for k, v in (options or {}).items() if k in BUILD_OPTIONS and v is not None}
+
+
+def histogram_text(hist) -> str:
+    """A leaf size histogram ([k] = leaves of k triangles) as "1:123 2:456", empty sizes left
+    out; "-" when there are no leaves."""
+    text = " ".join(f"{k}:{n}" for k, n in enumerate(hist) if n)
+    return text or "-"
+
+
+def quality(stats: dict) -> dict:
+    """The QUALITY_KEYS of a Scene.stats() dict (the histogram as a plain list)."""
+    out = {k: stats.get(k) for k in QUALITY_KEYS}
+    out["leaf_size_histogram"] = [int(n) for n in stats.get("leaf_size_histogram") or []]
+    return out
+
+
+def costs_text(rows) -> str:
+    """The SAH constants of rows (dicts with traversal_cost and intersection_cost), once if
+    they are the same for all."""
+    pairs = {(r["traversal_cost"], r["intersection_cost"]) for r in rows
+             if r.get("traversal_cost") is not None}
+    if len(pairs) == 1:
+        ct, ci = pairs.pop()
+        return f"traversal cost {ct:g}, intersection cost {ci:g}"
+    return "traversal / intersection cost per structure: " + ", ".join(
+        f"{r['structure']} {r['traversal_cost']:g}/{r['intersection_cost']:g}" for r in rows
+        if r.get("traversal_cost") is not None)
+
+
+def collect(mesh, structures=None, options: dict | None = None, threads: int = 0,
+            name: str | None = None) -> dict:
+    """Build each structure (default: default_structures()) with the same build options and
+    return its build time and tree quality, JSON-ready.
+
+    options: any of BUILD_OPTIONS (None values ignored), applied to every structure."""
+    structures = list(default_structures() if structures is None else structures)
+    kwargs = build_kwargs(options)
+    rows = []
+    for s in structures:
+        start = time.perf_counter()
+        scene = build(mesh, structure=s, threads=threads, **kwargs)
+        wall = time.perf_counter() - start
+        start = time.perf_counter()
+        st = scene.stats()  # the first call computes EPO
+        row = {"structure": s, "build_seconds": st.get("build_seconds"),
+               "build_wall_seconds": wall, "stats_seconds": time.perf_counter() - start,
+               "options": {k: v for k, v in scene.options.items() if k != "structure"},
+               **quality(st)}
+        rows.append(row)
+    return {"scene": name, "triangles": mesh.triangle_count, "vertices": mesh.vertex_count,
+            "build_options": kwargs, "preset": kwargs.get("preset", "balanced"),
+            "preset_options": presets()[kwargs.get("preset", "balanced")],
+            "threads": threads, "structures": rows}
+
+
+def _fmt(x, digits: int = 3) -> str:
+    """Three significant figures, without exponents for ordinary values; '-' for missing."""
+    if x is None:
+        return "-"
+    if x == 0 or abs(x) >= 10 ** (digits - 1):
+        return f"{x:,.0f}" if abs(x) >= 10000 else f"{x:.0f}"
+    return f"{x:.{max(0, digits - 1 - int(np.floor(np.log10(abs(x)))))}f}"
+
+
+def table(header, rows) -> list[str]:
+    """Left-aligned first and last column (the last may be long text), right-aligned others."""
+    cells = [header] + rows
+    widths = [max(len(r[i]) for r in cells) for i in range(len(header))]
+    last = len(header) - 1
+    return ["  ".join(c.ljust(w) if i in (0, last) else c.rjust(w) for i, (c, w) in
+                      enumerate(zip(r, widths))).rstrip() for r in cells]
+
+
+def depth_text(row) -> str:
+    return f"{row['depth']}/{row['average_leaf_depth']:.1f}" if row.get("nodes") else "-"
+
+
+def format_table(result: dict) -> str:
+    """collect()'s result as a plain-text table."""
+    rows = result["structures"]
+    given = ", ".join(f"{k} {v}" for k, v in result["build_options"].items() if k != "preset")
+    lines = [f"scene {result['scene'] or '?'}: {result['triangles']:,} triangles; preset "
+             f"{result['preset']}" + (f", {given}" if given else ""),
+             f"SAH cost and EPO in units of one ray/triangle test ({costs_text(rows)}); "
+             "predicted work per ray that crosses the root box, without early termination", ""]
+    body = [[r["structure"], _fmt(r["build_seconds"]), f"{r['nodes']:,}", f"{r['leaves']:,}",
+             depth_text(r), _fmt(r["bytes_per_triangle"]), _fmt(r["sah_cost"]), _fmt(r["epo"]),
+             _fmt(r["predicted_nodes_per_ray"]), _fmt(r["predicted_triangles_per_ray"]),
+             histogram_text(r["leaf_size_histogram"])] for r in rows]
+    lines += table(["structure", "build s", "nodes", "leaves", "depth max/avg", "B/tri",
+                    "SAH cost", "EPO", "pred nodes/ray", "pred tris/ray",
+                    "leaf sizes (size:leaves)"], body)
+    return "\n".join(lines)
