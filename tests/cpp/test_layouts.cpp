@@ -1,16 +1,26 @@
 // Layout invariants after every builder: Bvh2::validate() (each triangle referenced exactly
 // once, child boxes inside the parent's, leaf boxes around their triangles) on every generator,
-// for several leaf sizes and thread counts; and validate() itself can fail.
+// for several leaf sizes, bin counts and thread counts; depth within the kernels' stack on
+// adversarial inputs; trees independent of the thread count; the SAH quality of the builders
+// relative to each other; and validate() itself can fail.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <cstring>
+#include <functional>
 #include <string>
 #include <vector>
 
+#include "builders/binned_sah.hpp"
 #include "builders/median.hpp"
 #include "builders/prim_ref.hpp"
+#include "builders/sweep_sah.hpp"
+#include "expect_hits.hpp"
 #include "hitscan/accel.hpp"
 #include "layouts/bvh2.hpp"
+#include "metrics/tree_quality.hpp"
 #include "parallel/thread_pool.hpp"
 #include "scenes.hpp"
 #include "traversal/bvh2.hpp"
@@ -135,6 +145,292 @@ TEST(MedianBuilder, SingleTriangleIsOneLeaf) {
   EXPECT_EQ(bvh.validate(1, triangle_boxes(mesh)), "");
   EXPECT_EQ(bvh.depth(), 1u);
 }
+
+// ---- SAH builders ---------------------------------------------------------------------
+
+struct SahParams {
+  std::uint32_t min_leaf = 1, max_leaf = 4, bins = 16;
+  unsigned threads = 1;
+  SahCosts costs{};
+};
+
+std::string describe(const SahParams& p) {
+  return "min_leaf " + std::to_string(p.min_leaf) + " max_leaf " + std::to_string(p.max_leaf) +
+         " bins " + std::to_string(p.bins) + " threads " + std::to_string(p.threads) +
+         " costs " + std::to_string(p.costs.node) + "/" + std::to_string(p.costs.triangle);
+}
+
+Bvh2 build_sweep_tree(const std::vector<Aabb>& boxes, const SahParams& p) {
+  std::vector<PrimRef> refs = make_prim_refs(boxes);
+  return build_sweep_sah(refs, {p.min_leaf, p.max_leaf, p.costs, p.threads}, ThreadPool::global());
+}
+Bvh2 build_binned_tree(const std::vector<Aabb>& boxes, const SahParams& p) {
+  std::vector<PrimRef> refs = make_prim_refs(boxes);
+  return build_binned_sah(refs, {p.bins, p.min_leaf, p.max_leaf, p.costs, p.threads},
+                          ThreadPool::global());
+}
+
+using SahBuild = std::function<Bvh2(const std::vector<Aabb>&, const SahParams&)>;
+struct NamedBuilder {
+  const char* name;
+  SahBuild build;
+};
+const NamedBuilder sah_builders[] = {{"sweep", build_sweep_tree}, {"binned", build_binned_tree}};
+
+// The SAH builders' own rules on top of expect_well_formed: a node of min_leaf_size or fewer
+// primitives is never split, so every inner node holds more than min_leaf_size.
+void expect_sah_well_formed(const Bvh2& bvh, const SahParams& p, std::size_t prims) {
+  expect_well_formed(bvh, p.max_leaf, prims);
+  std::vector<std::size_t> below(bvh.nodes.size(), 0);
+  for (std::size_t i = bvh.nodes.size(); i-- > 0;) {  // children follow their parent
+    const Bvh2Node& n = bvh.nodes[i];
+    below[i] = n.is_leaf() ? n.count : below[i + 1] + below[n.index];
+  }
+  std::size_t bad = 0;
+  for (std::size_t i = 0; i < bvh.nodes.size(); ++i)
+    if (!bvh.nodes[i].is_leaf() && below[i] <= p.min_leaf) ++bad;
+  EXPECT_EQ(bad, 0u) << "inner nodes holding min_leaf_size or fewer primitives";
+}
+
+TEST(SahBuilders, ValidOnEveryGenerator) {
+  std::vector<SahParams> params;
+  for (auto [lo, hi] : {std::pair{1u, 1u}, {1u, 2u}, {1u, 4u}, {2u, 4u}, {4u, 4u}, {1u, 8u},
+                        {3u, 16u}, {1u, 1000u}})
+    params.push_back({lo, hi, 16});
+  for (std::uint32_t bins : {2u, 3u, 7u, 64u, 4096u}) params.push_back({1, 4, bins});
+  params.push_back({1, 4, 16, 1, {0.0f, 1.0f}});   // free traversal: split all the way down
+  params.push_back({1, 8, 16, 1, {20.0f, 1.0f}});  // dear traversal: leaves as big as allowed
+  for (const Case& c : generator_cases()) {
+    const Mesh mesh = c.scene.mesh();
+    const auto boxes = triangle_boxes(mesh);
+    for (const NamedBuilder& b : sah_builders) {
+      for (SahParams p : params) {
+        if (std::string(b.name) == "sweep" && p.bins != 16) continue;  // sweep has no bins
+        for (unsigned threads : {1u, 2u}) {
+          p.threads = threads;
+          SCOPED_TRACE(c.scene.name + " " + b.name + " " + describe(p));
+          const Bvh2 bvh = b.build(boxes, p);
+          EXPECT_EQ(bvh.validate(mesh.triangle_count(), boxes), "");
+          expect_sah_well_formed(bvh, p, mesh.triangle_count());
+        }
+      }
+    }
+  }
+}
+
+// Inputs that make a greedy SAH split peel off one primitive at a time, or find no split at
+// all: the builders must fall back to splits that keep the depth within bvh2_max_depth.
+Scene identical_triangles(std::size_t n) {
+  Scene s;
+  s.name = "identical";
+  for (std::size_t i = 0; i < n; ++i) s.add_triangle({0, 0, 0}, {1, 0, 0.5f}, {0, 1, 0.25f});
+  return s;
+}
+Scene same_centroid(std::size_t n, std::uint64_t seed) {
+  // Different triangles whose boxes are all centred on (1, 2, 3).
+  Rng rng(seed);
+  Scene s;
+  s.name = "same_centroid";
+  const Vec3f c{1, 2, 3};
+  for (std::size_t i = 0; i < n; ++i) {
+    const float a = 0.25f * float(1 + rng.below(8)), b = 0.25f * float(1 + rng.below(8)),
+                d = 0.25f * float(1 + rng.below(8));
+    s.add_triangle(c + Vec3f{-a, -b, -d}, c + Vec3f{a, 0, d}, c + Vec3f{0, b, 0});
+  }
+  return s;
+}
+Scene exponential(std::size_t n, float ratio) {
+  // Triangle i at x = ratio^i with a size proportional to it: each SAH split cuts off the
+  // largest one.
+  Scene s;
+  s.name = "exponential";
+  float x = 1.0f;
+  for (std::size_t i = 0; i < n; ++i, x *= ratio)
+    s.add_triangle({x, 0, 0}, {x * 1.1f, x * 0.1f, 0}, {x, 0, x * 0.1f});
+  return s;
+}
+Scene exponential_clusters(std::size_t n, std::uint64_t seed) {
+  // Exponentially spaced clusters of identical triangles, each far from the next.
+  Rng rng(seed);
+  Scene s;
+  s.name = "exponential_clusters";
+  float x = 1.0f;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (i % 7 == 0) x *= 2.0f;  // 2^100 at most: finite
+    s.add_triangle({x, 0, 0}, {x * 1.01f, 1, 0}, {x, 0, 1});
+  }
+  return s;
+}
+Scene tiny_offsets(std::size_t n) {
+  // Centroids spread by only a few denormals along x (and equal along y and z): the centroid
+  // extent is far below what a bin width can resolve in float.
+  Scene s;
+  s.name = "tiny_offsets";
+  for (std::size_t i = 0; i < n; ++i) {
+    const float x = float(i % 5) * 1e-45f;
+    s.add_triangle({x, 0, 0}, {x, 1, 0}, {x, 0, 1});
+  }
+  return s;
+}
+
+TEST(SahBuilders, DepthBoundedOnAdversarialInputs) {
+  const std::vector<Scene> scenes = {identical_triangles(3000), same_centroid(2000, 41),
+                                     exponential(120, 1.9f),    exponential(300, 1.3f),
+                                     exponential_clusters(700, 42), tiny_offsets(500)};
+  for (const Scene& scene : scenes) {
+    const Mesh mesh = scene.mesh();
+    const auto boxes = triangle_boxes(mesh);
+    for (const NamedBuilder& b : sah_builders) {
+      for (std::uint32_t leaf : {1u, 4u}) {
+        for (unsigned threads : {1u, 2u}) {
+          const SahParams p{1, leaf, 16, threads};
+          SCOPED_TRACE(scene.name + " " + b.name + " " + describe(p));
+          const Bvh2 bvh = b.build(boxes, p);
+          EXPECT_EQ(bvh.validate(mesh.triangle_count(), boxes), "");
+          expect_sah_well_formed(bvh, p, mesh.triangle_count());
+          EXPECT_LE(bvh.depth(), bvh2_max_depth);
+          EXPECT_EQ(tree_shape(bvh).max_depth, bvh.depth());
+        }
+      }
+    }
+  }
+}
+
+// The same, big enough for the parallel paths (subtrees from 4096 primitives, binning from
+// 65536), through the registered structures: the traversal's fixed stack must hold.
+TEST(SahBuilders, DepthBoundedOnLargeAdversarialInputs) {
+  const Scene scene = identical_triangles(70000);
+  const Mesh mesh = scene.mesh();
+  const auto boxes = triangle_boxes(mesh);
+  for (const NamedBuilder& b : sah_builders) {
+    SCOPED_TRACE(b.name);
+    const Bvh2 bvh = b.build(boxes, {1, 2, 16, 2});
+    EXPECT_EQ(bvh.validate(mesh.triangle_count(), boxes), "");
+    EXPECT_LE(bvh.depth(), bvh2_max_depth);
+  }
+  // Rays through the stack of 70000 coincident triangles. (Not stats(): EPO is quadratic on
+  // coincident triangles, each one lies inside every node's box.)
+  Rays rays;
+  for (int i = 0; i < 16; ++i) {
+    const float u = 0.05f * float(i % 4) + 0.1f, v = 0.05f * float(i / 4) + 0.1f;
+    rays.add({u, v, 5.0f}, {0.01f * float(i), -0.02f, -1.0f});
+    rays.add({u, v, 5.0f}, {0, 1, 0});  // misses
+  }
+  const Hits expected = intersect(Accel::build(mesh, {"naive"}), rays.view());
+  for (const std::string name : {"bvh2.sweep", "bvh2.binned"}) {
+    SCOPED_TRACE(name);
+    const Accel accel = Accel::build(mesh, {name, 0, 1});
+    EXPECT_TRUE(hits_match(mesh, rays.view(), expected, intersect(accel, rays.view())));
+  }
+}
+
+// Above both builders' parallel thresholds (4096 primitives for subtrees, 65536 for binning
+// one node): the tree must not depend on the thread count, byte for byte.
+TEST(SahBuilders, ParallelBuildIsValidAndIdentical) {
+  const Mesh mesh = random_soup(70000, 43, 0.02f).mesh();
+  const auto boxes = triangle_boxes(mesh);
+  for (const NamedBuilder& b : sah_builders) {
+    for (std::uint32_t leaf : {1u, 4u}) {
+      SahParams p{1, leaf, 16, 1};
+      SCOPED_TRACE(std::string(b.name) + " " + describe(p));
+      const Bvh2 one = b.build(boxes, p);
+      p.threads = 2;
+      const Bvh2 two = b.build(boxes, p);
+      p.threads = 0;
+      const Bvh2 all = b.build(boxes, p);
+      EXPECT_EQ(one.validate(mesh.triangle_count(), boxes), "");
+      EXPECT_EQ(two.validate(mesh.triangle_count(), boxes), "");
+      expect_sah_well_formed(two, p, mesh.triangle_count());
+      EXPECT_TRUE(same_tree(one, two));
+      EXPECT_TRUE(same_tree(one, all));
+    }
+  }
+}
+
+// Triangle i centred at (i, p(i), q(i)) for permutations p and q of 0..n-1, small enough not to
+// touch: every centroid coordinate is a distinct integer on every axis.
+Scene permuted_lattice(std::size_t n, std::uint64_t seed) {
+  Rng rng(seed);
+  std::vector<std::uint32_t> p(n), q(n);
+  for (std::size_t i = 0; i < n; ++i) p[i] = q[i] = std::uint32_t(i);
+  for (std::size_t i = n; i-- > 1;) {  // Fisher-Yates
+    std::swap(p[i], p[rng.below(std::uint32_t(i + 1))]);
+    std::swap(q[i], q[rng.below(std::uint32_t(i + 1))]);
+  }
+  Scene s;
+  s.name = "permuted_lattice";
+  for (std::size_t i = 0; i < n; ++i) {
+    const Vec3f c{float(i), float(p[i]), float(q[i])};
+    // Box [-a, a] x [-b, b] x [-d, d] around c, so the centroid is exactly c; sizes vary so
+    // that the areas differ.
+    const float a = 0.125f * float(1 + rng.below(3)), b = 0.125f * float(1 + rng.below(3)),
+                d = 0.125f * float(1 + rng.below(3));
+    s.add_triangle(c + Vec3f{-a, -b, -d}, c + Vec3f{a, 0, d}, c + Vec3f{0, b, 0});
+  }
+  return s;
+}
+
+// Why binned must equal sweep here: in any node, the centroids are distinct integers on every
+// axis, so they differ by at least 1, while the node's centroid extent is at most n - 1 < K: a
+// bin is narrower than 1 and every centroid falls in a bin of its own. The planes between
+// non-empty bins are then exactly the splits between consecutive sorted centroids that the
+// sweep evaluates, with the same primitive sets on each side, hence the same boxes (min/max is
+// exact) and the same float costs, visited in the same order (axis 0..2, left to right, first
+// strict minimum kept). Both builders then make the same split at every node and the same
+// leaf decisions, so the trees have the same node boxes and the same SAH cost.
+TEST(SahBuilders, BinnedWithABinPerCentroidEqualsSweep) {
+  for (std::size_t n : {64u, 100u, 137u, 200u}) {
+    const Mesh mesh = permuted_lattice(n, 44 + n).mesh();
+    const auto boxes = triangle_boxes(mesh);
+    for (std::uint32_t bins : {std::uint32_t(n), std::uint32_t(2 * n + 1), 4096u}) {
+      for (auto [lo, hi] : {std::pair{1u, 1u}, {1u, 4u}, {2u, 8u}}) {
+        const SahParams p{lo, hi, bins, 1};
+        SCOPED_TRACE("n " + std::to_string(n) + " " + describe(p));
+        const Bvh2 sweep = build_sweep_tree(boxes, p), binned = build_binned_tree(boxes, p);
+        ASSERT_EQ(binned.validate(n, boxes), "");
+        const double a = sah_cost(sweep, {}), b = sah_cost(binned, {});
+        EXPECT_NEAR(b / a, 1.0, 1e-5) << "sweep " << a << " binned " << b;
+        EXPECT_EQ(sweep.nodes.size(), binned.nodes.size());
+        EXPECT_EQ(tree_shape(sweep).leaf_size_histogram, tree_shape(binned).leaf_size_histogram);
+      }
+    }
+    // Far fewer bins than centroids: several centroids share a bin; still a valid tree.
+    const Bvh2 coarse = build_binned_tree(boxes, {1, 4, 4, 1});
+    EXPECT_EQ(coarse.validate(n, boxes), "");
+  }
+}
+
+// On the shared scenes (real meshes): the full sweep finds a lower SAH cost than the median
+// split, and 16 bins come within 5% of the full sweep. Also valid, bounded and identical for
+// any thread count on real data.
+void check_sah_quality(const std::string& file) {
+  const auto path = shared_scene_path(file);
+  if (!path) GTEST_SKIP() << file << " not present in " << HITSCAN_SHARED_SCENES_DIR;
+  const Mesh mesh = load_ply(*path).mesh();
+  const auto boxes = triangle_boxes(mesh);
+  const SahParams p{1, 4, 16, 0};
+  const Bvh2 median = build_median_tree(mesh, 4, 0);
+  const Bvh2 sweep = build_sweep_tree(boxes, p);
+  const Bvh2 binned = build_binned_tree(boxes, p);
+  for (const Bvh2* t : {&sweep, &binned}) {
+    EXPECT_EQ(t->validate(mesh.triangle_count(), boxes), "");
+    expect_sah_well_formed(*t, p, mesh.triangle_count());
+  }
+  EXPECT_TRUE(same_tree(binned, build_binned_tree(boxes, {1, 4, 16, 1})));
+  const double cm = sah_cost(median, {}), cs = sah_cost(sweep, {}), cb = sah_cost(binned, {});
+  std::printf("[ SAH      ] %s: median %.4f sweep %.4f binned %.4f | sweep/median %.4f "
+              "binned/sweep %.4f\n",
+              file.c_str(), cm, cs, cb, cs / cm, cb / cs);
+  ::testing::Test::RecordProperty("sweep_over_median", std::to_string(cs / cm));
+  ::testing::Test::RecordProperty("binned_over_sweep", std::to_string(cb / cs));
+  EXPECT_LE(cs, cm);
+  EXPECT_LE(cb, 1.05 * cs);
+  EXPECT_GE(cb, 0.95 * cs);
+}
+
+TEST(SahQuality, SharedSceneBunny) { check_sah_quality("bunny.ply"); }
+TEST(SahQuality, SharedSceneSibenik) { check_sah_quality("sibenik.ply"); }
+TEST(SahQuality, SharedSceneCrytekSponza) { check_sah_quality("crytek_sponza.ply"); }
 
 // validate() must be able to fail, or the tests above prove nothing.
 TEST(Bvh2Validate, DetectsCorruption) {
