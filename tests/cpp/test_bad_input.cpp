@@ -135,6 +135,139 @@ TEST(BadBuild, UnknownStructureAndBadLeafSize) {
   }
 }
 
+// The SAH options: each out-of-range value is rejected for every structure (the options are
+// validated whichever structure reads them), naming the option and its value.
+TEST(BadBuild, BadSahOptions) {
+  const Mesh mesh = random_soup(10, 1).mesh();
+  const float finf = std::numeric_limits<float>::infinity();
+  struct BadOption {
+    std::string what;
+    std::function<void(BuildOptions&)> set;
+    std::vector<std::string> needles;
+  };
+  const std::vector<BadOption> bad = {
+      {"bin_count 0", [](BuildOptions& o) { o.bin_count = 0; }, {"bin_count = 0", "2 <= bin_count"}},
+      {"bin_count 1", [](BuildOptions& o) { o.bin_count = 1; }, {"bin_count = 1"}},
+      {"bin_count 5000", [](BuildOptions& o) { o.bin_count = 5000; }, {"bin_count = 5000", "4096"}},
+      {"bin_count 4097", [](BuildOptions& o) { o.bin_count = 4097; }, {"bin_count = 4097"}},
+      {"min_leaf_size 0", [](BuildOptions& o) { o.min_leaf_size = 0; },
+       {"min_leaf_size = 0", "max_leaf_size"}},
+      {"min_leaf_size > max_leaf_size",
+       [](BuildOptions& o) { o.max_leaf_size = 4, o.min_leaf_size = 5; },
+       {"min_leaf_size = 5", "(4)"}},
+      {"min_leaf_size > default max_leaf_size", [](BuildOptions& o) { o.min_leaf_size = 1000; },
+       {"min_leaf_size = 1000"}},
+      {"negative traversal_cost", [](BuildOptions& o) { o.traversal_cost = -1.0f; },
+       {"traversal_cost = -1", ">= 0"}},
+      {"tiny negative traversal_cost", [](BuildOptions& o) { o.traversal_cost = -1e-30f; },
+       {"traversal_cost = -1e-30"}},
+      {"NaN traversal_cost", [](BuildOptions& o) { o.traversal_cost = fnan; },
+       {"traversal_cost = nan"}},
+      {"inf traversal_cost", [=](BuildOptions& o) { o.traversal_cost = finf; },
+       {"traversal_cost = inf", "finite"}},
+      {"-inf traversal_cost", [=](BuildOptions& o) { o.traversal_cost = -finf; },
+       {"traversal_cost = -inf"}},
+      {"zero intersection_cost", [](BuildOptions& o) { o.intersection_cost = 0.0f; },
+       {"intersection_cost = 0", "> 0"}},
+      {"negative zero intersection_cost", [](BuildOptions& o) { o.intersection_cost = -0.0f; },
+       {"intersection_cost = -0"}},
+      {"negative intersection_cost", [](BuildOptions& o) { o.intersection_cost = -2.5f; },
+       {"intersection_cost = -2.5"}},
+      {"NaN intersection_cost", [](BuildOptions& o) { o.intersection_cost = fnan; },
+       {"intersection_cost = nan"}},
+      {"inf intersection_cost", [=](BuildOptions& o) { o.intersection_cost = finf; },
+       {"intersection_cost = inf"}},
+  };
+  for (const std::string& name : structures()) {
+    for (const BadOption& b : bad) {
+      SCOPED_TRACE(name + ": " + b.what);
+      BuildOptions o;
+      o.structure = name;
+      b.set(o);
+      std::vector<std::string> needles{"build(): "};
+      needles.insert(needles.end(), b.needles.begin(), b.needles.end());
+      try {
+        Accel::build(mesh, o);
+        ADD_FAILURE() << "no hitscan::Error thrown";
+      } catch (const Error& e) {
+        EXPECT_EQ(static_cast<int>(e.code()), static_cast<int>(ErrorCode::invalid_option))
+            << e.what();
+        for (const std::string& n : needles)
+          EXPECT_NE(std::string(e.what()).find(n), std::string::npos)
+              << "message \"" << e.what() << "\" lacks \"" << n << "\"";
+      }
+    }
+  }
+}
+
+// The edges of every documented range are accepted, and give valid trees that answer like
+// naive.
+TEST(BadBuild, EdgesOfTheSahOptionRangesAreAccepted) {
+  const Scene scene = random_soup(300, 2);
+  const Mesh mesh = scene.mesh();
+  const Rays rays = random_rays(scene, 300, 3);
+  const Hits expected = intersect(Accel::build(mesh, {"naive"}), rays.view());
+  const float fmax = std::numeric_limits<float>::max();
+  const std::vector<std::pair<std::string, std::function<void(BuildOptions&)>>> edges = {
+      {"bin_count 2", [](BuildOptions& o) { o.bin_count = 2; }},
+      {"bin_count 4096", [](BuildOptions& o) { o.bin_count = 4096; }},
+      {"min_leaf_size = max_leaf_size = 1", [](BuildOptions& o) { o.min_leaf_size = o.max_leaf_size = 1; }},
+      {"min_leaf_size = max_leaf_size = 7", [](BuildOptions& o) { o.min_leaf_size = o.max_leaf_size = 7; }},
+      {"max_leaf_size 65535", [](BuildOptions& o) { o.max_leaf_size = 65535; }},
+      {"min_leaf_size = max_leaf_size = 65535",
+       [](BuildOptions& o) { o.min_leaf_size = o.max_leaf_size = 65535; }},
+      {"traversal_cost 0", [](BuildOptions& o) { o.traversal_cost = 0.0f; }},
+      {"traversal_cost max float", [=](BuildOptions& o) { o.traversal_cost = fmax; }},
+      {"intersection_cost tiny", [](BuildOptions& o) { o.intersection_cost = 1e-30f; }},
+      {"intersection_cost denormal", [](BuildOptions& o) { o.intersection_cost = 1e-45f; }},
+      {"intersection_cost max float", [=](BuildOptions& o) { o.intersection_cost = fmax; }},
+  };
+  for (const std::string& name : structures()) {
+    for (const auto& [what, set] : edges) {
+      SCOPED_TRACE(name + ": " + what);
+      BuildOptions o;
+      o.structure = name;
+      set(o);
+      try {
+        const Accel accel = Accel::build(mesh, o);
+        EXPECT_TRUE(hits_match(mesh, rays.view(), expected, intersect(accel, rays.view())));
+        const AccelStats s = accel.stats();
+        EXPECT_LE(s.leaf_size_histogram.size(), std::size_t(o.max_leaf_size) + 1);
+        EXPECT_FALSE(std::isnan(s.sah_cost));
+      } catch (const Error& e) {
+        ADD_FAILURE() << "rejected: " << e.what();
+      }
+    }
+  }
+}
+
+// The presets are valid options: they build, answer like naive, and keep their own limits.
+TEST(BadBuild, PresetsBuildAndValidate) {
+  const Scene scene = random_soup(2000, 4, 0.1f);
+  const Mesh mesh = scene.mesh();
+  const Rays rays = random_rays(scene, 500, 5);
+  const Hits expected = intersect(Accel::build(mesh, {"naive"}), rays.view());
+  const std::vector<std::pair<std::string, BuildOptions>> presets = {
+      {"fast", BuildOptions::fast()}, {"balanced", BuildOptions::balanced()},
+      {"best", BuildOptions::best()}};
+  for (const auto& [what, o] : presets) {
+    SCOPED_TRACE(what);
+    const Accel accel = Accel::build(mesh, o);
+    const AccelStats s = accel.stats();
+    EXPECT_EQ(s.structure, o.structure);
+    EXPECT_GT(s.nodes, 0u) << "a preset picks a BVH";
+    EXPECT_LE(s.depth, 64u);
+    EXPECT_LE(s.leaf_size_histogram.size(), std::size_t(o.max_leaf_size) + 1);
+    EXPECT_TRUE(hits_match(mesh, rays.view(), expected, intersect(accel, rays.view())));
+    EXPECT_TRUE(occluded_match(rays.view(), expected, occluded(accel, rays.view())));
+  }
+  // What the header documents.
+  EXPECT_EQ(BuildOptions::fast().bin_count, 8u);
+  EXPECT_EQ(BuildOptions::fast().max_leaf_size, 8u);
+  EXPECT_EQ(BuildOptions::balanced().structure, BuildOptions{}.structure);
+  EXPECT_EQ(BuildOptions::best().structure, "bvh2.sweep");
+}
+
 // Queries: each bad ray batch throws before writing anything, and the Accel is unharmed.
 class BadRays : public testing::TestWithParam<std::string> {};
 
