@@ -7,6 +7,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
+#include <cstring>
 #include <functional>
 #include <limits>
 #include <vector>
@@ -26,7 +28,7 @@ struct Bin {
 struct Split {
   int axis = -1;            // -1: no split found (all centroids in one bin on every axis)
   std::uint32_t plane = 0;  // left side = bins [0, plane)
-  float cost = std::numeric_limits<float>::infinity();
+  float cost = std::numeric_limits<float>::infinity();  // SAH weight during the sweep
 };
 
 // Largest depth a subtree of n primitives can add under a median split.
@@ -60,8 +62,15 @@ class BinnedSahBuilder {
     Aabb left_box, left_centroids, right_box, right_centroids;
     if (split.axis >= 0) {
       const BinMapping map(centroids, split.axis, config_.bin_count);
-      mid = partition(begin, end, [&](const PrimRef& r) { return map.bin(r.centroid) < split.plane; },
-                      left_box, left_centroids, right_box, right_centroids);
+      // One instance per axis, so the centroid coordinate is read without a select.
+      auto side = [&]<int A>() {
+        return partition(begin, end,
+                         [&](const PrimRef& r) { return map.bin(r.centroid[A]) < split.plane; },
+                         left_box, left_centroids, right_box, right_centroids);
+      };
+      mid = split.axis == 0   ? side.template operator()<0>()
+            : split.axis == 1 ? side.template operator()<1>()
+                              : side.template operator()<2>();
     } else {  // identical centroids or depth guard: split the count in half
       axis = largest_axis(centroids.extent());
       mid = begin + n / 2;
@@ -95,7 +104,7 @@ class BinnedSahBuilder {
   void bounds(std::size_t begin, std::size_t end, Aabb& box_out, Aabb& centroids_out) const {
     Box4 box, centroids;
     for (std::size_t i = begin; i < end; ++i) {
-      box.extend(refs_[i].box);
+      extend(box, refs_[i]);
       centroids.extend(refs_[i].centroid);
     }
     box_out = box.aabb(), centroids_out = centroids.aabb();
@@ -105,19 +114,36 @@ class BinnedSahBuilder {
   // The bin of a centroid along one axis; the same arithmetic for binning and partitioning.
   struct BinMapping {
     float lo, scale;
-    int axis;
     std::uint32_t last;
-    BinMapping(const Aabb& centroids, int axis_, std::uint32_t bins)
-        : lo(centroids.lo[axis_]), axis(axis_), last(bins - 1) {
-      const float extent = centroids.hi[axis_] - centroids.lo[axis_];
+    BinMapping(const Aabb& centroids, int axis, std::uint32_t bins)
+        : lo(centroids.lo[axis]), last(bins - 1) {
+      const float extent = centroids.hi[axis] - centroids.lo[axis];
       scale = extent > 0.0f ? static_cast<float>(bins) / extent : 0.0f;  // flat axis: one bin
     }
-    std::uint32_t bin(Vec3f c) const {
-      const float x = (c[axis] - lo) * scale;
+    /// The bin of a centroid coordinate along the mapping's axis.
+    std::uint32_t bin(float c) const {
+      const float x = (c - lo) * scale;
       if (!(x > 0.0f)) return 0;  // also NaN (0 * inf on a denormal extent)
       return x >= static_cast<float>(last) ? last : static_cast<std::uint32_t>(x);
     }
   };
+
+  // A ref's box corners as 4-wide vectors, read straight from its bytes: lo is followed by
+  // hi.x and hi by centroid.x, lanes that Box4 ignores.
+  static HITSCAN_INLINE Float4 ref_lo(const PrimRef& r) {
+    Float4 v;
+    std::memcpy(&v, reinterpret_cast<const char*>(&r) + offsetof(PrimRef, box), sizeof v);
+    return v;
+  }
+  static HITSCAN_INLINE Float4 ref_hi(const PrimRef& r) {
+    Float4 v;
+    std::memcpy(&v, reinterpret_cast<const char*>(&r) + offsetof(PrimRef, box) + sizeof(Vec3f),
+                sizeof v);
+    return v;
+  }
+  static HITSCAN_INLINE void extend(Box4& b, const PrimRef& r) {
+    b.lo = min4(b.lo, ref_lo(r)), b.hi = max4(b.hi, ref_hi(r));
+  }
 
   // Hoare partition of [begin, end) by `is_left` that accumulates each side's bounds as its
   // elements settle, so the children need no second pass. Returns the first right index.
@@ -129,13 +155,13 @@ class BinnedSahBuilder {
     std::size_t i = begin, j = end;
     for (;;) {
       while (i < j && is_left(refs_[i])) {
-        left_box.extend(refs_[i].box);
+        extend(left_box, refs_[i]);
         left_centroids.extend(refs_[i].centroid);
         ++i;
       }
       while (i < j && !is_left(refs_[j - 1])) {
         --j;
-        right_box.extend(refs_[j].box);
+        extend(right_box, refs_[j]);
         right_centroids.extend(refs_[j].centroid);
       }
       if (i >= j) break;
@@ -156,11 +182,15 @@ class BinnedSahBuilder {
     const BinMapping maps[3] = {{centroids, 0, k}, {centroids, 1, k}, {centroids, 2, k}};
     for (std::size_t i = begin; i < end; ++i) {
       const PrimRef& r = refs_[i];
-      for (int axis = 0; axis < 3; ++axis) {  // an axis of zero extent is skipped by the sweep
-        Bin& bin = bins[axis * k + maps[axis].bin(r.centroid)];
-        bin.box.extend(r.box);
-        ++bin.count;
-      }
+      const Float4 lo = ref_lo(r), hi = ref_hi(r);
+      const std::uint32_t bx = maps[0].bin(r.centroid.x), by = maps[1].bin(r.centroid.y),
+                          bz = maps[2].bin(r.centroid.z);
+      Bin& x = bins[bx];
+      Bin& y = bins[k + by];
+      Bin& z = bins[2 * k + bz];
+      x.box.lo = min4(x.box.lo, lo), x.box.hi = max4(x.box.hi, hi), ++x.count;
+      y.box.lo = min4(y.box.lo, lo), y.box.hi = max4(y.box.hi, hi), ++y.count;
+      z.box.lo = min4(z.box.lo, lo), z.box.hi = max4(z.box.hi, hi), ++z.count;
     }
   }
 
@@ -170,10 +200,11 @@ class BinnedSahBuilder {
     // Scratch reused by every node a thread builds: no allocation per node.
     thread_local std::vector<Bin> bins;
     thread_local std::vector<float> right_area;
-    thread_local std::vector<std::uint32_t> right_count;
+    thread_local std::vector<std::uint32_t> right_count, used;
     bins.assign(3 * k, Bin{});
     right_area.resize(k);
     right_count.resize(k);
+    used.resize(k);
     constexpr std::size_t parallel_threshold = 1 << 16;
     if (end - begin >= parallel_threshold && config_.threads != 1) {
       // Horizontal parallelism near the root: each chunk bins into its own copy, then merge.
@@ -199,27 +230,34 @@ class BinnedSahBuilder {
     for (int axis = 0; axis < 3; ++axis) {
       if (!(centroids.hi[axis] > centroids.lo[axis])) continue;
       const Bin* b = bins.data() + axis * k;
-      // Suffix sweep: right side of plane p is bins [p, k).
+      // Only the non-empty bins matter: every plane in a run of empty bins makes the same
+      // split, so the sweeps step over used bins only (small nodes have few), and the plane
+      // chosen is the first of its run, as a sweep over every bin would choose.
+      std::uint32_t m = 0;
+      for (std::uint32_t p = 0; p < k; ++p)
+        if (b[p].count) used[m++] = p;
+      if (m < 2) continue;
+      // Suffix sweep: the right side of the split before used bin j is used bins [j, m).
       Box4 acc;
       std::uint32_t count = 0;
-      for (std::uint32_t p = k - 1; p >= 1; --p) {
-        acc.extend(b[p].box);
-        count += b[p].count;
-        right_area[p] = acc.half_area();
-        right_count[p] = count;
+      for (std::uint32_t j = m - 1; j >= 1; --j) {
+        acc.extend(b[used[j]].box);
+        count += b[used[j]].count;
+        right_area[j] = acc.half_area();
+        right_count[j] = count;
       }
-      // Prefix sweep, evaluating each plane.
+      // Prefix sweep, evaluating each split.
       acc = Box4{};
       count = 0;
-      for (std::uint32_t p = 1; p < k; ++p) {
-        acc.extend(b[p - 1].box);
-        count += b[p - 1].count;
-        if (count == 0 || right_count[p] == 0) continue;
-        const float cost =
-            config_.costs.split(area, acc.half_area(), count, right_area[p], right_count[p]);
-        if (cost < best.cost) best = {axis, p, cost};
+      for (std::uint32_t j = 1; j < m; ++j) {
+        acc.extend(b[used[j - 1]].box);
+        count += b[used[j - 1]].count;
+        const float weight =
+            SahCosts::split_weight(acc.half_area(), count, right_area[j], right_count[j]);
+        if (weight < best.cost) best = {axis, used[j - 1] + 1, weight};
       }
     }
+    if (best.axis >= 0) best.cost = config_.costs.split(area, best.cost);
     return best;
   }
 

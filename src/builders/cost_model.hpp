@@ -15,12 +15,16 @@ struct SahCosts {
   float triangle = 1.0f;
 
   float leaf(std::size_t count) const { return static_cast<float>(count) * triangle; }
+  /// The part of a split's cost that differs between the splits of one node: sweeps minimise
+  /// this (no division per candidate), then turn the winner into a cost with split().
+  static float split_weight(float left_area, std::size_t left_count, float right_area,
+                            std::size_t right_count) {
+    return left_area * static_cast<float>(left_count) +
+           right_area * static_cast<float>(right_count);
+  }
   /// Split cost from half-areas (any common scale; only ratios matter).
-  float split(float parent_area, float left_area, std::size_t left_count, float right_area,
-              std::size_t right_count) const {
-    return node + (left_area * static_cast<float>(left_count) +
-                   right_area * static_cast<float>(right_count)) /
-                      parent_area * triangle;
+  float split(float parent_area, float weight) const {
+    return node + weight / parent_area * triangle;
   }
 };
 

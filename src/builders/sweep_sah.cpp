@@ -105,7 +105,7 @@ class SweepSahBuilder {
 
   // Best (axis, split index) of [begin, end): left = the first `split` in that axis' order.
   void find_split(std::size_t begin, std::size_t end, float area, int& best_axis,
-                  std::size_t& best_split, float& best_cost) {
+                  std::size_t& best_split, float& best_cost) {  // best_cost: +inf on entry
     const std::size_t n = end - begin;
     float* right_area = right_area_.data() + begin;
     for (int axis = 0; axis < 3; ++axis) {
@@ -118,10 +118,11 @@ class SweepSahBuilder {
       acc = Aabb{};
       for (std::size_t i = 1; i < n; ++i) {
         acc.extend(refs_[o[i - 1]].box);
-        const float cost = config_.costs.split(area, acc.half_area(), i, right_area[i], n - i);
-        if (cost < best_cost) best_axis = axis, best_split = i, best_cost = cost;
+        const float weight = SahCosts::split_weight(acc.half_area(), i, right_area[i], n - i);
+        if (weight < best_cost) best_axis = axis, best_split = i, best_cost = weight;
       }
     }
+    if (best_axis >= 0) best_cost = config_.costs.split(area, best_cost);
   }
 
   std::span<const PrimRef> refs_;
