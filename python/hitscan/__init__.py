@@ -2,7 +2,7 @@
 
     import hitscan
     mesh = hitscan.load("scene.ply")
-    scene = hitscan.build(mesh, structure="bvh2.median")
+    scene = hitscan.build(mesh)                 # binned-SAH BVH by default
     hits = scene.intersect(origins, directions)          # hits.t, hits.prim, hits.u, hits.v
     blocked = scene.occluded(origins, directions, tmax=dist)
     seen = scene.visible(p, q)
