@@ -152,6 +152,14 @@ TEST_P(Counters, WorkObeysTheTraversalRules) {
         bad_hit += closest.counts.tris[i] == 0 || (has_tree && closest.counts.nodes[i] == 0) ||
                    blocked[i] != 1 || any.tris[i] == 0;
     }
+    // And it does stop: where rays cross several triangles (the dense soup), any hit does
+    // strictly less work in total.
+    if (c.scene.name == "random_soup" && n > 1000) {
+      std::uint64_t any_total = 0, closest_total = 0;
+      for (std::size_t i = 0; i < rays.count; ++i)
+        any_total += any.tris[i], closest_total += closest.counts.tris[i];
+      EXPECT_LT(any_total, closest_total) << "occluded() does not stop at its first hit";
+    }
     EXPECT_EQ(bad_boxes, 0u) << "rays with boxes_tested < nodes_visited";
     EXPECT_EQ(bad_tris, 0u) << "rays testing more triangles than the mesh has";
     EXPECT_EQ(bad_naive, 0u) << "naive rays not testing every triangle once";

@@ -239,9 +239,12 @@ Scene same_centroid(std::size_t n, std::uint64_t seed) {
   }
   return s;
 }
+// The areas stay finite in float (extents below 1e18): beyond about 1.8e19 a box's area
+// overflows, every SAH cost becomes inf or NaN and the builders fall back to median splits,
+// which would hide what these scenes are for.
 Scene exponential(std::size_t n, float ratio) {
-  // Triangle i at x = ratio^i with a size proportional to it: each SAH split cuts off the
-  // largest one.
+  // Triangle i at x = ratio^i with a size proportional to it: SAH splits cut off the largest
+  // few at every level.
   Scene s;
   s.name = "exponential";
   float x = 1.0f;
@@ -249,14 +252,34 @@ Scene exponential(std::size_t n, float ratio) {
     s.add_triangle({x, 0, 0}, {x * 1.1f, x * 0.1f, 0}, {x, 0, x * 0.1f});
   return s;
 }
-Scene exponential_clusters(std::size_t n, std::uint64_t seed) {
-  // Exponentially spaced clusters of identical triangles, each far from the next.
-  Rng rng(seed);
+Scene exponential_on_axes() {
+  // Triangles centred at (2.5^j, 0, 0), (0, 2.5^j, 0) and (0, 0, 2.5^j), j = 0..44, each of a
+  // size proportional to 2.5^j. With 2 bins, on every axis the largest centroid falls in the
+  // upper bin alone (the next is 2.5 times smaller) and all others in the lower one, so every
+  // binned split cuts off one triangle: a chain of 135 unless the depth guard steps in.
+  Scene s;
+  s.name = "exponential_on_axes";
+  float x = 1.0f;
+  for (int j = 0; j <= 44; ++j, x *= 2.5f)
+    for (int axis = 0; axis < 3; ++axis) {
+      const float a = 0.1f * x;
+      float c[3] = {0, 0, 0}, u[3] = {0, 0, 0}, v[3] = {0, 0, 0};
+      c[axis] = x;
+      u[(axis + 1) % 3] = a, v[(axis + 2) % 3] = a;
+      // Box [c - a, c + a] across the axis: centroid exactly c.
+      s.add_triangle({c[0] - u[0] - v[0], c[1] - u[1] - v[1], c[2] - u[2] - v[2]},
+                     {c[0] + u[0], c[1] + u[1], c[2] + u[2]},
+                     {c[0] + v[0], c[1] + v[1], c[2] + v[2]});
+    }
+  return s;
+}
+Scene exponential_clusters(std::size_t n) {
+  // Exponentially spaced clusters of seven identical triangles, each far from the next.
   Scene s;
   s.name = "exponential_clusters";
   float x = 1.0f;
   for (std::size_t i = 0; i < n; ++i) {
-    if (i % 7 == 0) x *= 2.0f;  // 2^100 at most: finite
+    if (i % 7 == 0) x *= 2.0f;
     s.add_triangle({x, 0, 0}, {x * 1.01f, 1, 0}, {x, 0, 1});
   }
   return s;
@@ -275,15 +298,17 @@ Scene tiny_offsets(std::size_t n) {
 
 TEST(SahBuilders, DepthBoundedOnAdversarialInputs) {
   const std::vector<Scene> scenes = {identical_triangles(3000), same_centroid(2000, 41),
-                                     exponential(120, 1.9f),    exponential(300, 1.3f),
-                                     exponential_clusters(700, 42), tiny_offsets(500)};
+                                     exponential(60, 2.0f),     exponential(150, 1.3f),
+                                     exponential_clusters(400), exponential_on_axes(),
+                                     tiny_offsets(500)};
   for (const Scene& scene : scenes) {
     const Mesh mesh = scene.mesh();
     const auto boxes = triangle_boxes(mesh);
     for (const NamedBuilder& b : sah_builders) {
-      for (std::uint32_t leaf : {1u, 4u}) {
+      for (auto [leaf, bins] : {std::pair{1u, 16u}, {4u, 16u}, {1u, 2u}, {3u, 2u}}) {
+        if (std::string(b.name) == "sweep" && bins != 16) continue;  // sweep has no bins
         for (unsigned threads : {1u, 2u}) {
-          const SahParams p{1, leaf, 16, threads};
+          const SahParams p{1, leaf, bins, threads};
           SCOPED_TRACE(scene.name + " " + b.name + " " + describe(p));
           const Bvh2 bvh = b.build(boxes, p);
           EXPECT_EQ(bvh.validate(mesh.triangle_count(), boxes), "");

@@ -429,6 +429,56 @@ TEST(EndPointOverlap, SameForEveryThreadCount) {
   EXPECT_EQ(one, end_point_overlap(bvh, leaf_tris, {1, 1}, ThreadPool::global(), 7));
 }
 
+// SAH cost and EPO are ratios of areas: scaling the whole scene by s leaves them unchanged.
+// Powers of two scale float coordinates exactly, so the hand values must hold at every scale.
+std::vector<Triangle> scaled(std::vector<Triangle> tris, float s) {
+  for (Triangle& t : tris) t = {t.p0 * s, t.p1 * s, t.p2 * s};
+  return tris;
+}
+
+TEST(TreeMetrics, ScaleInvariant) {
+  const Shape shape = N(N(L({0}), L({1, 2})), N(L({3}), L({4})));
+  for (int k : {-30, -10, 0, 10, 30}) {
+    SCOPED_TRACE("scale 2^" + std::to_string(k));
+    const HandTree t(scaled(design_d(), std::ldexp(1.0f, k)), shape);
+    ASSERT_EQ(t.bvh.validate(5, t.boxes()), "");
+    EXPECT_TRUE(near_rel(sah_cost(t.bvh, {1, 1}), 75.0 / 28));  // see HandTreesOfTwoAndFive
+    EXPECT_TRUE(near_rel(t.epo({1, 1}), 3.0 / 13));             // see EndPointOverlap.HandTrees
+  }
+}
+
+// BUG (src/metrics/tree_quality.cpp), disabled until fixed: the metrics lose scale invariance
+// at magnitudes that Mesh accepts (any finite float32).
+//  - end_point_overlap() takes each triangle's area from a float cross product: its squared
+//    length overflows to inf once an area exceeds ~1.8e19 (edges ~4e9, here scale 2^40), and
+//    underflows to 0 below ~1e-19 (edges ~1e-10, here 2^-40), where the triangle is skipped
+//    as if degenerate. EPO then comes out 0 instead of 3/13.
+//  - sah_cost() (and stats().predicted_*_per_ray) divides float Aabb::half_area() values:
+//    for extents above ~1.8e19 (here scale 2^62) the root's half area is inf and the cost NaN.
+//    Accel::stats() on a mesh spanning +-1e19 reports sah_cost = predicted_nodes_per_ray = NaN.
+// Both are fixed by computing the areas in double.
+TEST(TreeMetrics, DISABLED_ScaleInvariantAtExtremeMagnitudes) {
+  const Shape shape = N(N(L({0}), L({1, 2})), N(L({3}), L({4})));
+  for (int k : {-40, 40, 62}) {
+    SCOPED_TRACE("scale 2^" + std::to_string(k));
+    const HandTree t(scaled(design_d(), std::ldexp(1.0f, k)), shape);
+    ASSERT_EQ(t.bvh.validate(5, t.boxes()), "");
+    EXPECT_TRUE(near_rel(sah_cost(t.bvh, {1, 1}), 75.0 / 28));
+    EXPECT_TRUE(near_rel(t.epo({1, 1}), 3.0 / 13));
+  }
+  // Through the public API: three triangles spanning +-1e19.
+  Scene s;
+  const float big = 1e19f;
+  s.add_triangle({-big, 0, 0}, {-big * 0.5f, big * 0.5f, 0}, {-big, 0, big * 0.5f});
+  s.add_triangle({big, 0, 0}, {big * 0.5f, big * 0.5f, 0}, {big, 0, big * 0.5f});
+  s.add_triangle({0, big, 0}, {0, big * 0.5f, big * 0.5f}, {big * 0.5f, big, 0});
+  for (const std::string name : {"bvh2.sweep", "bvh2.binned"}) {
+    const AccelStats st = Accel::build(s.mesh(), {name}).stats();
+    EXPECT_TRUE(std::isfinite(st.sah_cost)) << name << ": " << st.sah_cost;
+    EXPECT_TRUE(std::isfinite(st.predicted_nodes_per_ray)) << name;
+  }
+}
+
 // ---- tree_shape ------------------------------------------------------------------------
 
 TEST(TreeShape, KnownTrees) {
