@@ -5,17 +5,45 @@
 
 namespace hitscan {
 
+namespace {
+
+// In double: a float half-area overflows for extents past about 1e19, which meshes may have.
+double half_area(const Aabb& b) {
+  if (b.empty()) return 0.0;
+  const double x = double(b.hi.x) - b.lo.x, y = double(b.hi.y) - b.lo.y, z = double(b.hi.z) - b.lo.z;
+  return x * y + y * z + z * x;
+}
+
+double triangle_area(const Triangle& t) {
+  const double ux = double(t.p1.x) - t.p0.x, uy = double(t.p1.y) - t.p0.y, uz = double(t.p1.z) - t.p0.z;
+  const double vx = double(t.p2.x) - t.p0.x, vy = double(t.p2.y) - t.p0.y, vz = double(t.p2.z) - t.p0.z;
+  const double cx = uy * vz - uz * vy, cy = uz * vx - ux * vz, cz = ux * vy - uy * vx;
+  const double a = 0.5 * std::sqrt(cx * cx + cy * cy + cz * cz);
+  return std::isnan(a) ? 0.0 : a;  // NaN vertices: a degenerate triangle
+}
+
+}  // namespace
+
 double sah_cost(const Bvh2& bvh, const SahCosts& costs) {
   if (bvh.nodes.empty()) return 0.0;
-  const double root = bvh.nodes[0].box.half_area();
+  const double root = half_area(bvh.nodes[0].box);
   if (!(root > 0)) return costs.leaf(bvh.prim_ids.size());
   double inner = 0, leaves = 0;
   for (const Bvh2Node& n : bvh.nodes) {
-    const double a = n.box.half_area();
+    const double a = half_area(n.box);
     if (n.is_leaf()) leaves += a * n.count;
     else inner += a;
   }
   return (costs.node * inner + costs.triangle * leaves) / root;
+}
+
+double expected_node_visits(const Bvh2& bvh) {
+  if (bvh.nodes.empty()) return 0.0;
+  const double root = half_area(bvh.nodes[0].box);
+  if (!(root > 0)) return double(bvh.nodes.size());
+  double sum = 0;
+  for (const Bvh2Node& n : bvh.nodes) sum += half_area(n.box);
+  return sum / root;
 }
 
 namespace {
@@ -90,9 +118,7 @@ double end_point_overlap(const Bvh2& bvh, std::span<const Triangle> leaf_tris,
   std::vector<double> area(leaf_tris.size());
   double total_area = 0;
   for (std::size_t k = 0; k < leaf_tris.size(); ++k) {
-    const Triangle& t = leaf_tris[k];
-    const Vec3f c = cross(t.p1 - t.p0, t.p2 - t.p0);
-    area[k] = std::isnan(c.x) ? 0.0 : 0.5 * std::sqrt(double(dot(c, c)));  // NaN: degenerate
+    area[k] = triangle_area(leaf_tris[k]);
     total_area += area[k];
   }
   if (!(total_area > 0)) return 0.0;

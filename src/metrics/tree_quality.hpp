@@ -18,6 +18,10 @@ namespace hitscan {
 /// the expected cost of a ray that hits the root box, in units of one triangle test.
 double sah_cost(const Bvh2& bvh, const SahCosts& costs);
 
+/// Expected nodes entered by a random line through the root box, with no early termination
+/// (Cauchy-Crofton: P(enter n | enter root) = area(n) / area(root)), leaves included.
+double expected_node_visits(const Bvh2& bvh);
+
 /// Sum over nodes n of C_n * area(triangles not below n, clipped to box(n)) / total area, with
 /// C_n = C_node for inner nodes and C_triangle * count for leaves. leaf_tris[k] is the triangle
 /// of bvh.prim_ids[k]; each subtree must own a contiguous range of prim_ids (all BVH2 builders

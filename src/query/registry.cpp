@@ -66,7 +66,7 @@ class Bvh2Structure final : public RayByRayStructure<Bvh2Structure> {
                      bvh_.prim_ids.size() * sizeof(std::uint32_t) +
                      leaf_tris_.size() * sizeof(Triangle);
     s.sah_cost = sah_cost(bvh_, costs_);
-    s.predicted_nodes_per_ray = sah_cost(bvh_, {1.0f, 0.0f}) + leaf_area_ratio();
+    s.predicted_nodes_per_ray = expected_node_visits(bvh_);
     s.predicted_triangles_per_ray = sah_cost(bvh_, {0.0f, 1.0f});
   }
   void fill_quality(AccelStats& s, ThreadPool& pool) const override {
@@ -74,14 +74,6 @@ class Bvh2Structure final : public RayByRayStructure<Bvh2Structure> {
   }
 
  private:
-  double leaf_area_ratio() const {
-    double leaves = 0;
-    for (const Bvh2Node& n : bvh_.nodes)
-      if (n.is_leaf()) leaves += n.box.half_area();
-    const double root = bvh_.nodes.empty() ? 0.0 : bvh_.nodes[0].box.half_area();
-    return root > 0 ? leaves / root : 1.0;
-  }
-
   Bvh2 bvh_;
   std::vector<Triangle> leaf_tris_;
   SahCosts costs_;

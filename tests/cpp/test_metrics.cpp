@@ -208,12 +208,17 @@ TEST(SahCost, ScalesWithItsConstants) {
   const Mesh mesh = random_soup(500, 3).mesh();
   std::vector<PrimRef> refs = make_prim_refs(triangle_boxes(mesh));
   const Bvh2 built = build_binned_sah(refs, {16, 1, 4, {}, 1}, ThreadPool::global());
+  auto half_area = [](const Aabb& b) {  // in double, as sah_cost computes it
+    const double x = double(b.hi.x) - b.lo.x, y = double(b.hi.y) - b.lo.y,
+                 z = double(b.hi.z) - b.lo.z;
+    return x * y + y * z + z * x;
+  };
   double inner = 0, leaves = 0;
   for (const Bvh2Node& n : built.nodes) {
-    if (n.is_leaf()) leaves += double(n.box.half_area()) * n.count;
-    else inner += n.box.half_area();
+    if (n.is_leaf()) leaves += half_area(n.box) * n.count;
+    else inner += half_area(n.box);
   }
-  const double root = built.nodes[0].box.half_area();
+  const double root = half_area(built.nodes[0].box);
   for (const Bvh2* b : {&hand.bvh, &built}) {
     for (SahCosts c : {SahCosts{1, 1}, SahCosts{0.3f, 1.7f}, SahCosts{4, 0.5f}}) {
       EXPECT_TRUE(near_rel(sah_cost(*b, {2 * c.node, 2 * c.triangle}), 2 * sah_cost(*b, c), 1e-12));
@@ -447,17 +452,10 @@ TEST(TreeMetrics, ScaleInvariant) {
   }
 }
 
-// BUG (src/metrics/tree_quality.cpp), disabled until fixed: the metrics lose scale invariance
-// at magnitudes that Mesh accepts (any finite float32).
-//  - end_point_overlap() takes each triangle's area from a float cross product: its squared
-//    length overflows to inf once an area exceeds ~1.8e19 (edges ~4e9, here scale 2^40), and
-//    underflows to 0 below ~1e-19 (edges ~1e-10, here 2^-40), where the triangle is skipped
-//    as if degenerate. EPO then comes out 0 instead of 3/13.
-//  - sah_cost() (and stats().predicted_*_per_ray) divides float Aabb::half_area() values:
-//    for extents above ~1.8e19 (here scale 2^62) the root's half area is inf and the cost NaN.
-//    Accel::stats() on a mesh spanning +-1e19 reports sah_cost = predicted_nodes_per_ray = NaN.
-// Both are fixed by computing the areas in double.
-TEST(TreeMetrics, DISABLED_ScaleInvariantAtExtremeMagnitudes) {
+// The metrics stay scale invariant at magnitudes that Mesh accepts (any finite float32): a
+// float cross product or half area would overflow past ~1e19 (here scale 2^40 and 2^62) or
+// underflow below ~1e-19 (2^-40), giving EPO = 0 or a NaN SAH cost; the areas are in double.
+TEST(TreeMetrics, ScaleInvariantAtExtremeMagnitudes) {
   const Shape shape = N(N(L({0}), L({1, 2})), N(L({3}), L({4})));
   for (int k : {-40, 40, 62}) {
     SCOPED_TRACE("scale 2^" + std::to_string(k));
@@ -569,12 +567,18 @@ TEST(AccelStatsQuality, MatchTheMetricsOfTheSameTree) {
     std::vector<Triangle> leaf_tris;
     for (std::uint32_t id : bvh.prim_ids) leaf_tris.push_back(tris[id]);
     const TreeShape shape = tree_shape(bvh);
+    // Areas in double, as the metrics compute them (a float half area overflows past 1e19).
+    auto half_area = [](const Aabb& b) {
+      const double x = double(b.hi.x) - b.lo.x, y = double(b.hi.y) - b.lo.y,
+                   z = double(b.hi.z) - b.lo.z;
+      return x * y + y * z + z * x;
+    };
     double all_areas = 0, leaf_areas = 0;
     for (const Bvh2Node& n : bvh.nodes) {
-      all_areas += n.box.half_area();
-      if (n.is_leaf()) leaf_areas += double(n.box.half_area()) * n.count;
+      all_areas += half_area(n.box);
+      if (n.is_leaf()) leaf_areas += half_area(n.box) * n.count;
     }
-    const double root = bvh.nodes[0].box.half_area();
+    const double root = half_area(bvh.nodes[0].box);
 
     EXPECT_EQ(s.traversal_cost, 2.0);
     EXPECT_EQ(s.intersection_cost, 0.5);
@@ -593,7 +597,7 @@ TEST(AccelStatsQuality, MatchTheMetricsOfTheSameTree) {
     // is taken out of the node prediction (a leaf costs Ct * count, not Cn).
     double leaf_only = 0;
     for (const Bvh2Node& n : bvh.nodes)
-      if (n.is_leaf()) leaf_only += n.box.half_area();
+      if (n.is_leaf()) leaf_only += half_area(n.box);
     EXPECT_TRUE(near_rel(s.sah_cost,
                          costs.node * (s.predicted_nodes_per_ray - leaf_only / root) +
                              costs.triangle * s.predicted_triangles_per_ray,
