@@ -1,7 +1,7 @@
-// Ordered front-to-back BVH2 traversal with early exit (pbrt style): at an inner node the
-// child on the near side of the split axis, from the sign of the ray direction, is visited
-// first and the other is pushed; a node whose box entry lies beyond the closest hit found so
-// far is skipped; AnyHit returns at the first hit.
+// Ordered front-to-back BVH2 traversal with early exit: at an inner node both children's
+// boxes are tested, the nearer child is visited first and the other pushed with its entry
+// distance; a node whose box entry lies beyond the closest hit found so far is skipped;
+// AnyHit returns at the first hit.
 #pragma once
 
 #include <span>
@@ -11,34 +11,62 @@
 
 namespace hitscan {
 
-/// The kernel for rays whose dominant axis is KZ (see with_dominant_axis).
+/// The kernel for rays whose dominant axis is KZ (see with_dominant_axis). Both children's
+/// boxes are tested at their parent, so a missed child is never fetched or pushed; the nearer
+/// child (by entry distance) is visited first, the other is pushed with its entry distance and
+/// skipped when popped if a hit closer than that has been found meanwhile.
 template <typename Policy, int KZ, typename Counters>
 void trace_bvh2(const Bvh2& bvh, std::span<const Triangle> tris, const WatertightRay& wr,
                 RayQuery& q, Counters& counters) {
   const BoxRay br = BoxRay::make(q.org, q.dir);
-  const bool negative[3] = {q.dir.x < 0.0f, q.dir.y < 0.0f, q.dir.z < 0.0f};
   const Bvh2Node* nodes = bvh.nodes.data();
+  float t_root;
+  counters.box();
+  if (!intersect_box(br, nodes[0].box, q.tmin, q.tmax, t_root)) return;
+  counters.node();
 
-  std::uint32_t stack[bvh2_max_depth];
+  struct Entry {
+    std::uint32_t node;
+    float t_near;
+  };
+  Entry stack[bvh2_max_depth];
   std::size_t top = 0;
   std::uint32_t current = 0;
   for (;;) {
     const Bvh2Node& n = nodes[current];
-    float t_near;
-    counters.box();
-    if (intersect_box(br, n.box, q.tmin, q.tmax, t_near)) {
-      counters.node();
-      if (!n.is_leaf()) {
-        const bool far_first = negative[n.axis];  // the left child has the smaller centroids
-        stack[top++] = far_first ? current + 1 : n.index;
-        current = far_first ? n.index : current + 1;
+    if (!n.is_leaf()) {
+      const std::uint32_t left = current + 1, right = n.index;
+      float t_left, t_right;
+      counters.box();
+      counters.box();
+      const bool hit_left = intersect_box(br, nodes[left].box, q.tmin, q.tmax, t_left);
+      const bool hit_right = intersect_box(br, nodes[right].box, q.tmin, q.tmax, t_right);
+      if (hit_left && hit_right) {
+        counters.node();
+        counters.node();
+        const bool left_first = t_left <= t_right;
+        stack[top++] = left_first ? Entry{right, t_right} : Entry{left, t_left};
+        current = left_first ? left : right;
         continue;
       }
+      if (hit_left || hit_right) {
+        counters.node();
+        current = hit_left ? left : right;
+        continue;
+      }
+    } else {
       for (std::uint32_t k = n.index; k < n.index + n.count; ++k)
         if (test_triangle<Policy, KZ>(wr, tris[k], bvh.prim_ids[k], q, counters)) return;
     }
-    if (top == 0) return;
-    current = stack[--top];
+    // Pop the next node whose box the ray still enters before the closest hit so far.
+    for (;;) {
+      if (top == 0) return;
+      const Entry e = stack[--top];
+      if (e.t_near <= q.tmax) {
+        current = e.node;
+        break;
+      }
+    }
   }
 }
 
