@@ -31,13 +31,6 @@ struct Split {
   float cost = std::numeric_limits<float>::infinity();  // SAH weight during the sweep
 };
 
-// Largest depth a subtree of n primitives can add under a median split.
-std::size_t median_depth(std::size_t n) {
-  std::size_t d = 1;
-  while ((std::size_t(1) << (d - 1)) < n) ++d;
-  return d;
-}
-
 class BinnedSahBuilder {
  public:
   BinnedSahBuilder(std::span<PrimRef> refs, const BinnedSahConfig& config, ThreadPool& pool,

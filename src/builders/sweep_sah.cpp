@@ -17,12 +17,6 @@ namespace hitscan {
 
 namespace {
 
-std::size_t median_depth(std::size_t n) {
-  std::size_t d = 1;
-  while ((std::size_t(1) << (d - 1)) < n) ++d;
-  return d;
-}
-
 class SweepSahBuilder {
  public:
   SweepSahBuilder(std::span<const PrimRef> refs, const SweepSahConfig& config, ThreadPool& pool,

@@ -20,6 +20,14 @@ struct BuildNode {
   std::uint8_t axis = 0;
 };
 
+/// Depth of the tree a median split builds over n primitives (leaves of one): the most a
+/// subtree can add once a builder falls back to median splits to stay within bvh2_max_depth.
+inline std::size_t median_depth(std::size_t n) {
+  std::size_t d = 1;
+  while ((std::size_t(1) << (d - 1)) < n) ++d;
+  return d;
+}
+
 class NodeArena {
  public:
   /// A binary tree over n >= 1 primitives has at most 2n - 1 nodes.
