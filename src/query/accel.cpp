@@ -50,41 +50,43 @@ Accel Accel::build(Mesh mesh, const BuildOptions& options) {
   return Accel(std::move(impl));
 }
 
+namespace {
+
+// The one batch loop behind the four queries: validate every ray, then chunks over the pool.
+template <typename Trace>
+void run_batch(const RayBatchView& rays, const char* where, const QueryOptions& options,
+               Trace trace) {
+  validate_rays(rays, where);
+  ThreadPool::global().parallel_for(rays.count, ray_grain, options.threads, trace);
+}
+
+}  // namespace
+
 void Accel::intersect(const RayBatchView& rays, const HitBatchView& hits,
                       const QueryOptions& options) const {
-  validate_rays(rays, "intersect()");
-  ThreadPool::global().parallel_for(
-      rays.count, ray_grain, options.threads,
-      [&](std::size_t begin, std::size_t end) {
-        impl_->structure->intersect(rays, begin, end, hits, nullptr);
-      });
+  run_batch(rays, "intersect()", options, [&](std::size_t begin, std::size_t end) {
+    impl_->structure->intersect(rays, begin, end, hits, nullptr);
+  });
 }
 
 void Accel::intersect_counted(const RayBatchView& rays, const HitBatchView& hits,
                               const CounterBatchView& counters, const QueryOptions& options) const {
-  validate_rays(rays, "intersect()");
-  ThreadPool::global().parallel_for(
-      rays.count, ray_grain, options.threads, [&](std::size_t begin, std::size_t end) {
-        impl_->structure->intersect(rays, begin, end, hits, &counters);
-      });
+  run_batch(rays, "intersect()", options, [&](std::size_t begin, std::size_t end) {
+    impl_->structure->intersect(rays, begin, end, hits, &counters);
+  });
 }
 
 void Accel::occluded(const RayBatchView& rays, std::uint8_t* out, const QueryOptions& options) const {
-  validate_rays(rays, "occluded()");
-  ThreadPool::global().parallel_for(
-      rays.count, ray_grain, options.threads,
-      [&](std::size_t begin, std::size_t end) {
-        impl_->structure->occluded(rays, begin, end, out, nullptr);
-      });
+  run_batch(rays, "occluded()", options, [&](std::size_t begin, std::size_t end) {
+    impl_->structure->occluded(rays, begin, end, out, nullptr);
+  });
 }
 
 void Accel::occluded_counted(const RayBatchView& rays, std::uint8_t* out,
                              const CounterBatchView& counters, const QueryOptions& options) const {
-  validate_rays(rays, "occluded()");
-  ThreadPool::global().parallel_for(
-      rays.count, ray_grain, options.threads, [&](std::size_t begin, std::size_t end) {
-        impl_->structure->occluded(rays, begin, end, out, &counters);
-      });
+  run_batch(rays, "occluded()", options, [&](std::size_t begin, std::size_t end) {
+    impl_->structure->occluded(rays, begin, end, out, &counters);
+  });
 }
 
 void Accel::visible(const float* p, const float* q, std::size_t count, float eps, std::uint8_t* out,
