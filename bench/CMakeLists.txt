@@ -16,3 +16,17 @@ add_test(NAME bench_trace_smoke
 add_test(NAME bench_trace_smoke_json
          COMMAND hitscan_bench_trace --soup 500 --rays 500 --runs 1 --threads 1 --json)
 set_tests_properties(bench_trace_smoke bench_trace_smoke_json PROPERTIES LABELS bench TIMEOUT 120)
+
+# Embree 3 peer for `hitscan bench --compare embree` (python/hitscan/bench.py runs it): built
+# only where Embree 3 is installed (Debian: libembree-dev, which tools/setup.sh installs).
+# It links Embree and the standard library only, not hitscan.
+find_package(embree 3 QUIET)
+if(embree_FOUND)
+  find_package(Threads REQUIRED)
+  add_executable(hitscan_embree3_peer embree3_peer.cpp)
+  target_link_libraries(hitscan_embree3_peer PRIVATE embree Threads::Threads hitscan_warnings)
+  message(STATUS "hitscan: Embree ${EMBREE_VERSION} found; building hitscan_embree3_peer")
+else()
+  message(STATUS "hitscan: Embree 3 not found (Debian: libembree-dev); hitscan_embree3_peer "
+                 "not built, so bench --compare embree will lack that peer")
+endif()

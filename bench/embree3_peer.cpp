@@ -1,0 +1,525 @@
+// hitscan_embree3_peer: Embree 3 (Debian's libembree-dev, 3.13) timed on hitscan's benchmark
+// rays, so that `hitscan bench --compare embree` can put a native, multithreaded Embree next
+// to hitscan (embreex, the Python peer, is a serial loop: 1 thread only).
+//
+// Reads a mesh and ray sets from the small binary files python/hitscan/bench.py writes, builds
+// an Embree 3 scene (build quality as asked; robust flag off), and times, at each thread count
+// T, the median of R runs after a warm-up of
+//   single:   rtcIntersect1 / rtcOccluded1, one ray at a time;
+//   packet16: rtcIntersect16 / rtcOccluded16 on 16 consecutive rays (a valid mask for the tail).
+// Work is split like hitscan's: chunks of 256 rays taken from an atomic counter by T threads
+// (the calling thread and T - 1 std::threads). Each timed run fills Embree's ray structures
+// from the input arrays and writes prim/t/u/v (or occluded) per ray, as hitscan's queries do.
+// The build is timed too (median of R after a warm-up, on a device created with threads=T).
+//
+// Prints one JSON object on stdout; with --hits DIR also writes each kind's answers of the
+// last timed run to DIR/KIND.MODE.hits (intersect: int32 prim[n], float32 t[n], u[n], v[n], a
+// miss is prim -1, t inf; occluded: uint8 [n], 1 = blocked), which bench.py compares with naive.
+//
+// Input formats (little endian, no padding):
+//   mesh: "HSMESH01", uint64 vertex count V, uint64 face count F, float32 [V][3], int32 [F][3]
+//   rays: "HSRAYS01", uint64 N, uint32 query (0 intersect, 1 occluded), uint32 0,
+//         float32 origins [N][3], directions [N][3], tmin [N], tmax [N]
+// A hit counts when tmin < t < tmax: Embree's tnear = tmin and tfar = tmax.
+
+#include <embree3/rtcore.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace {
+
+constexpr std::size_t kChunk = 256;  // rays per work item, as hitscan's parallel_for
+
+[[noreturn]] void fail(const std::string& msg) {
+  std::fprintf(stderr, "hitscan_embree3_peer: error: %s\n", msg.c_str());
+  std::exit(2);
+}
+
+std::vector<char> read_file(const std::string& path) {
+  std::ifstream f(path, std::ios::binary | std::ios::ate);
+  if (!f) fail("cannot open " + path);
+  const auto size = static_cast<std::size_t>(f.tellg());
+  std::vector<char> data(size);
+  f.seekg(0);
+  f.read(data.data(), static_cast<std::streamsize>(size));
+  if (!f) fail("cannot read " + path);
+  return data;
+}
+
+// Reads the header fields and arrays in order, checking the file is exactly as long as they say.
+class Reader {
+ public:
+  Reader(std::vector<char> data, std::string path) : data_(std::move(data)), path_(std::move(path)) {}
+  void magic(const char (&m)[9]) {
+    if (data_.size() < 8 || std::memcmp(data_.data(), m, 8) != 0)
+      fail(path_ + ": not a " + std::string(m, 8) + " file");
+    pos_ = 8;
+  }
+  template <class T>
+  T scalar() {
+    T x;
+    take(&x, sizeof(T));
+    return x;
+  }
+  template <class T>
+  std::vector<T> array(std::uint64_t n) {
+    if (n > (data_.size() - pos_) / sizeof(T)) fail(path_ + ": shorter than its header says");
+    std::vector<T> v(n);
+    take(v.data(), n * sizeof(T));
+    return v;
+  }
+  void done() const {
+    if (pos_ != data_.size()) fail(path_ + ": longer than its header says");
+  }
+
+ private:
+  void take(void* out, std::size_t bytes) {
+    if (bytes > data_.size() - pos_) fail(path_ + ": shorter than its header says");
+    std::memcpy(out, data_.data() + pos_, bytes);
+    pos_ += bytes;
+  }
+  std::vector<char> data_;
+  std::string path_;
+  std::size_t pos_ = 0;
+};
+
+struct MeshData {
+  std::vector<float> vertices;      // [V][3]
+  std::vector<std::int32_t> faces;  // [F][3]
+  std::size_t vertex_count = 0, face_count = 0;
+};
+
+MeshData read_mesh(const std::string& path) {
+  Reader r(read_file(path), path);
+  r.magic("HSMESH01");
+  MeshData m;
+  m.vertex_count = r.scalar<std::uint64_t>();
+  m.face_count = r.scalar<std::uint64_t>();
+  m.vertices = r.array<float>(3 * m.vertex_count);
+  m.faces = r.array<std::int32_t>(3 * m.face_count);
+  r.done();
+  for (std::size_t i = 0; i < m.faces.size(); ++i)
+    if (m.faces[i] < 0 || static_cast<std::size_t>(m.faces[i]) >= m.vertex_count)
+      fail(path + ": face index " + std::to_string(m.faces[i]) + " out of range");
+  return m;
+}
+
+struct RaySet {
+  std::string name;
+  bool occluded = false;
+  std::size_t n = 0;
+  std::vector<float> org, dir, tmin, tmax;
+};
+
+RaySet read_rays(const std::string& name, const std::string& path) {
+  Reader r(read_file(path), path);
+  r.magic("HSRAYS01");
+  RaySet s;
+  s.name = name;
+  s.n = r.scalar<std::uint64_t>();
+  const auto query = r.scalar<std::uint32_t>();
+  if (query > 1) fail(path + ": query " + std::to_string(query) + "; expected 0 or 1");
+  s.occluded = query == 1;
+  r.scalar<std::uint32_t>();
+  s.org = r.array<float>(3 * s.n);
+  s.dir = r.array<float>(3 * s.n);
+  s.tmin = r.array<float>(s.n);
+  s.tmax = r.array<float>(s.n);
+  r.done();
+  return s;
+}
+
+// One ray set's answers, written by every timed run.
+struct Answers {
+  std::vector<std::int32_t> prim;
+  std::vector<float> t, u, v;
+  std::vector<std::uint8_t> occluded;
+  explicit Answers(const RaySet& s) {
+    if (s.occluded) {
+      occluded.assign(s.n, 0);
+    } else {
+      prim.assign(s.n, -1);
+      t.assign(s.n, 0.f);
+      u.assign(s.n, 0.f);
+      v.assign(s.n, 0.f);
+    }
+  }
+};
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+
+void trace_single(RTCScene scene, const RaySet& s, Answers& a, std::size_t b, std::size_t e) {
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  for (std::size_t i = b; i < e; ++i) {
+    RTCRay ray;
+    ray.org_x = s.org[3 * i];
+    ray.org_y = s.org[3 * i + 1];
+    ray.org_z = s.org[3 * i + 2];
+    ray.tnear = s.tmin[i];
+    ray.dir_x = s.dir[3 * i];
+    ray.dir_y = s.dir[3 * i + 1];
+    ray.dir_z = s.dir[3 * i + 2];
+    ray.time = 0.f;
+    ray.tfar = s.tmax[i];
+    ray.mask = ~0u;
+    ray.id = 0;
+    ray.flags = 0;
+    if (s.occluded) {
+      rtcOccluded1(scene, &ctx, &ray);
+      a.occluded[i] = ray.tfar < 0.f;  // Embree sets tfar to -inf on a hit
+      continue;
+    }
+    RTCRayHit rh;
+    rh.ray = ray;
+    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+    rtcIntersect1(scene, &ctx, &rh);
+    const bool hit = rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
+    a.prim[i] = hit ? static_cast<std::int32_t>(rh.hit.primID) : -1;
+    a.t[i] = hit ? rh.ray.tfar : kInf;
+    a.u[i] = hit ? rh.hit.u : 0.f;
+    a.v[i] = hit ? rh.hit.v : 0.f;
+  }
+}
+
+// Fills lanes [0, m) of a 16-wide packet (the rest stay invalid) from rays b, b + 1, ...
+template <class Ray16>
+void fill16(Ray16& r, int* valid, const RaySet& s, std::size_t b, std::size_t m) {
+  for (std::size_t j = 0; j < 16; ++j) {
+    const std::size_t i = b + std::min(j, m - 1);  // the tail lanes repeat the last ray
+    valid[j] = j < m ? -1 : 0;
+    r.org_x[j] = s.org[3 * i];
+    r.org_y[j] = s.org[3 * i + 1];
+    r.org_z[j] = s.org[3 * i + 2];
+    r.tnear[j] = s.tmin[i];
+    r.dir_x[j] = s.dir[3 * i];
+    r.dir_y[j] = s.dir[3 * i + 1];
+    r.dir_z[j] = s.dir[3 * i + 2];
+    r.time[j] = 0.f;
+    r.tfar[j] = s.tmax[i];
+    r.mask[j] = ~0u;
+    r.id[j] = 0;
+    r.flags[j] = 0;
+  }
+}
+
+void trace_packet16(RTCScene scene, const RaySet& s, Answers& a, std::size_t b, std::size_t e) {
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  alignas(64) int valid[16];
+  for (std::size_t p = b; p < e; p += 16) {
+    const std::size_t m = std::min<std::size_t>(16, e - p);
+    if (s.occluded) {
+      alignas(64) RTCRay16 ray;
+      fill16(ray, valid, s, p, m);
+      rtcOccluded16(valid, scene, &ctx, &ray);
+      for (std::size_t j = 0; j < m; ++j) a.occluded[p + j] = ray.tfar[j] < 0.f;
+      continue;
+    }
+    alignas(64) RTCRayHit16 rh;
+    fill16(rh.ray, valid, s, p, m);
+    for (std::size_t j = 0; j < 16; ++j) {
+      rh.hit.geomID[j] = RTC_INVALID_GEOMETRY_ID;
+      rh.hit.instID[0][j] = RTC_INVALID_GEOMETRY_ID;
+    }
+    rtcIntersect16(valid, scene, &ctx, &rh);
+    for (std::size_t j = 0; j < m; ++j) {
+      const std::size_t i = p + j;
+      const bool hit = rh.hit.geomID[j] != RTC_INVALID_GEOMETRY_ID;
+      a.prim[i] = hit ? static_cast<std::int32_t>(rh.hit.primID[j]) : -1;
+      a.t[i] = hit ? rh.ray.tfar[j] : kInf;
+      a.u[i] = hit ? rh.hit.u[j] : 0.f;
+      a.v[i] = hit ? rh.hit.v[j] : 0.f;
+    }
+  }
+}
+
+// Chunks of kChunk rays from an atomic counter, on the calling thread and threads - 1 others
+// (spawned per run: tens of microseconds, against milliseconds of tracing).
+template <class F>
+void parallel_chunks(std::size_t n, int threads, F&& f) {
+  std::atomic<std::size_t> next{0};
+  auto work = [&] {
+    for (;;) {
+      const std::size_t b = next.fetch_add(kChunk, std::memory_order_relaxed);
+      if (b >= n) return;
+      f(b, std::min(n, b + kChunk));
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int i = 1; i < threads; ++i) pool.emplace_back(work);
+  work();
+  for (auto& t : pool) t.join();
+}
+
+template <class F>
+double seconds(F&& f) {
+  const auto start = std::chrono::steady_clock::now();
+  f();
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+void on_error(void*, RTCError code, const char* msg) {
+  fail("Embree error " + std::to_string(static_cast<int>(code)) + ": " + (msg ? msg : ""));
+}
+
+RTCScene build_scene(RTCDevice device, const MeshData& m, RTCBuildQuality quality) {
+  RTCScene scene = rtcNewScene(device);
+  rtcSetSceneFlags(scene, RTC_SCENE_FLAG_NONE);  // robust off: Embree's default, fastest
+  rtcSetSceneBuildQuality(scene, quality);
+  RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+  rtcSetGeometryBuildQuality(geom, quality);
+  // Embree's own buffers (padded as it needs); the copy is part of the timed build.
+  auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0,
+                                                        RTC_FORMAT_FLOAT3, 3 * sizeof(float),
+                                                        m.vertex_count));
+  auto* f = static_cast<std::int32_t*>(rtcSetNewGeometryBuffer(
+      geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(std::int32_t), m.face_count));
+  std::memcpy(v, m.vertices.data(), m.vertices.size() * sizeof(float));
+  std::memcpy(f, m.faces.data(), m.faces.size() * sizeof(std::int32_t));
+  rtcCommitGeometry(geom);
+  rtcAttachGeometry(scene, geom);
+  rtcReleaseGeometry(geom);
+  rtcCommitScene(scene);  // the BVH is built here
+  return scene;
+}
+
+void write_file(const std::string& path, const std::vector<std::pair<const void*, std::size_t>>& parts) {
+  std::ofstream f(path, std::ios::binary);
+  for (const auto& [p, bytes] : parts) f.write(static_cast<const char*>(p), static_cast<std::streamsize>(bytes));
+  if (!f) fail("cannot write " + path);
+}
+
+void write_answers(const std::string& path, const RaySet& s, const Answers& a) {
+  if (s.occluded) {
+    write_file(path, {{a.occluded.data(), s.n}});
+  } else {
+    write_file(path, {{a.prim.data(), 4 * s.n}, {a.t.data(), 4 * s.n}, {a.u.data(), 4 * s.n},
+                      {a.v.data(), 4 * s.n}});
+  }
+}
+
+std::string json_number(double x) {
+  if (!std::isfinite(x)) return "null";
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.9g", x);
+  return buf;
+}
+
+std::string json_string(const std::string& s) {
+  std::string out = "\"";
+  for (char c : s) {
+    if (c == '"' || c == '\\') out += '\\';
+    if (static_cast<unsigned char>(c) < 0x20) continue;
+    out += c;
+  }
+  return out + "\"";
+}
+
+const char* tasking_name(ssize_t t) {
+  switch (t) {
+    case 0: return "internal";
+    case 1: return "TBB";
+    case 2: return "PPL";
+    default: return "unknown";
+  }
+}
+
+std::vector<std::string> split(const std::string& s, char sep) {
+  std::vector<std::string> out;
+  std::size_t b = 0;
+  for (;;) {
+    const std::size_t e = s.find(sep, b);
+    out.push_back(s.substr(b, e == std::string::npos ? std::string::npos : e - b));
+    if (e == std::string::npos) return out;
+    b = e + 1;
+  }
+}
+
+int to_int(const std::string& s, const char* what, int lo) {
+  char* end = nullptr;
+  const long x = std::strtol(s.c_str(), &end, 10);
+  if (s.empty() || *end || x < lo || x > 4096)
+    fail(std::string(what) + " = '" + s + "'; expected an integer >= " + std::to_string(lo));
+  return static_cast<int>(x);
+}
+
+void usage() {
+  std::printf(
+      "usage: hitscan_embree3_peer --mesh FILE --rays NAME=FILE [--rays NAME=FILE ...]\n"
+      "                            [--threads 1,2] [--repeat 5] [--modes single,packet16]\n"
+      "                            [--quality low|medium|high] [--hits DIR]\n"
+      "       hitscan_embree3_peer --version\n"
+      "Times Embree 3 on the given rays; prints JSON on stdout (see the comment at the top of\n"
+      "bench/embree3_peer.cpp for the file formats). --threads: thread counts (>= 1);\n"
+      "--repeat: timed runs and builds after a warm-up (median); --quality: Embree's build\n"
+      "quality (default medium, Embree's default; high adds spatial splits); --hits DIR: write\n"
+      "each ray set's answers to DIR/NAME.MODE.hits.\n");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string mesh_path, hits_dir, quality_name = "medium";
+  std::vector<std::pair<std::string, std::string>> ray_paths;
+  std::vector<int> thread_counts{1};
+  std::vector<std::string> modes{"single", "packet16"};
+  int repeat = 5;
+  bool version = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) fail(a + " needs a value");
+      return argv[++i];
+    };
+    if (a == "--mesh") {
+      mesh_path = value();
+    } else if (a == "--rays") {
+      const std::string v = value();
+      const auto eq = v.find('=');
+      if (eq == std::string::npos || eq == 0) fail("--rays " + v + "; expected NAME=FILE");
+      ray_paths.emplace_back(v.substr(0, eq), v.substr(eq + 1));
+    } else if (a == "--threads") {
+      thread_counts.clear();
+      for (const auto& t : split(value(), ',')) thread_counts.push_back(to_int(t, "--threads", 1));
+    } else if (a == "--repeat") {
+      repeat = to_int(value(), "--repeat", 1);
+    } else if (a == "--modes") {
+      modes = split(value(), ',');
+      for (const auto& m : modes)
+        if (m != "single" && m != "packet16")
+          fail("--modes: unknown mode '" + m + "'; expected single, packet16");
+    } else if (a == "--quality") {
+      quality_name = value();
+    } else if (a == "--hits") {
+      hits_dir = value();
+    } else if (a == "--version") {
+      version = true;
+    } else if (a == "--help" || a == "-h") {
+      usage();
+      return 0;
+    } else {
+      fail("unknown argument " + a + " (see --help)");
+    }
+  }
+  const std::map<std::string, RTCBuildQuality> qualities{
+      {"low", RTC_BUILD_QUALITY_LOW}, {"medium", RTC_BUILD_QUALITY_MEDIUM},
+      {"high", RTC_BUILD_QUALITY_HIGH}};
+  if (!qualities.count(quality_name))
+    fail("--quality " + quality_name + "; expected low, medium or high");
+  const RTCBuildQuality quality = qualities.at(quality_name);
+
+  RTCDevice probe = rtcNewDevice("threads=1");
+  if (!probe) fail("rtcNewDevice failed (error " + std::to_string(rtcGetDeviceError(nullptr)) + ")");
+  const std::string about =
+      "\"embree_version\": " + json_string(RTC_VERSION_STRING) +
+      ", \"native_ray16\": " +
+      (rtcGetDeviceProperty(probe, RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED) ? "true" : "false") +
+      ", \"tasking_system\": " +
+      json_string(tasking_name(rtcGetDeviceProperty(probe, RTC_DEVICE_PROPERTY_TASKING_SYSTEM)));
+  rtcReleaseDevice(probe);
+  if (version) {
+    std::printf("{\"peer\": \"embree3\", %s}\n", about.c_str());
+    return 0;
+  }
+  if (mesh_path.empty() || ray_paths.empty()) fail("--mesh and --rays are required (see --help)");
+
+  const MeshData mesh = read_mesh(mesh_path);
+  std::vector<RaySet> sets;
+  for (const auto& [name, path] : ray_paths) sets.push_back(read_rays(name, path));
+  std::vector<Answers> answers;
+  for (const auto& s : sets) answers.emplace_back(s);
+
+  // results[set][mode][threads] = median seconds
+  std::map<std::string, std::map<std::string, std::map<int, double>>> results;
+  std::map<int, double> build_seconds;
+  for (int threads : thread_counts) {
+    const std::string config = "threads=" + std::to_string(threads);
+    RTCDevice device = rtcNewDevice(config.c_str());
+    if (!device) fail("rtcNewDevice(" + config + ") failed");
+    rtcSetDeviceErrorFunction(device, on_error, nullptr);
+    rtcReleaseScene(build_scene(device, mesh, quality));  // warm-up: TBB threads, allocator
+    std::vector<double> builds;
+    RTCScene scene = nullptr;
+    for (int r = 0; r < repeat; ++r) {
+      if (scene) rtcReleaseScene(scene);
+      builds.push_back(seconds([&] { scene = build_scene(device, mesh, quality); }));
+    }
+    build_seconds[threads] = median(builds);
+    for (std::size_t k = 0; k < sets.size(); ++k) {
+      const RaySet& s = sets[k];
+      for (const auto& mode : modes) {
+        auto run = [&] {
+          parallel_chunks(s.n, threads, [&](std::size_t b, std::size_t e) {
+            if (mode == "single")
+              trace_single(scene, s, answers[k], b, e);
+            else
+              trace_packet16(scene, s, answers[k], b, e);
+          });
+        };
+        run();  // warm-up
+        std::vector<double> times;
+        for (int r = 0; r < repeat; ++r) times.push_back(seconds(run));
+        results[s.name][mode][threads] = median(times);
+        if (!hits_dir.empty() && threads == thread_counts.back())
+          write_answers(hits_dir + "/" + s.name + "." + mode + ".hits", s, answers[k]);
+      }
+    }
+    rtcReleaseScene(scene);
+    rtcReleaseDevice(device);
+  }
+
+  std::string out = "{\"peer\": \"embree3\", " + about + ", \"build_quality\": " +
+                    json_string(quality_name) +
+                    ", \"scene_flags\": \"none (robust off)\", \"chunk_rays\": " +
+                    std::to_string(kChunk) + ", \"repeat\": " + std::to_string(repeat) +
+                    ", \"triangles\": " + std::to_string(mesh.face_count) + ", \"threads\": [";
+  for (std::size_t i = 0; i < thread_counts.size(); ++i)
+    out += (i ? ", " : "") + std::to_string(thread_counts[i]);
+  out += "], \"build_seconds\": {";
+  bool first = true;
+  for (const auto& [t, sec] : build_seconds) {
+    out += (first ? "" : ", ") + json_string(std::to_string(t)) + ": " + json_number(sec);
+    first = false;
+  }
+  out += "}, \"rays\": {";
+  for (std::size_t k = 0; k < sets.size(); ++k) {
+    const RaySet& s = sets[k];
+    out += (k ? ", " : "") + json_string(s.name) + ": {\"rays\": " + std::to_string(s.n) +
+           ", \"query\": " + json_string(s.occluded ? "occluded" : "intersect") +
+           ", \"seconds\": {";
+    for (std::size_t m = 0; m < modes.size(); ++m) {
+      out += (m ? ", " : "") + json_string(modes[m]) + ": {";
+      first = true;
+      for (const auto& [t, sec] : results[s.name][modes[m]]) {
+        out += (first ? "" : ", ") + json_string(std::to_string(t)) + ": " + json_number(sec);
+        first = false;
+      }
+      out += "}";
+    }
+    out += "}}";
+  }
+  out += "}}";
+  std::printf("%s\n", out.c_str());
+  return 0;
+}
