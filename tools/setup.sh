@@ -1,6 +1,7 @@
 # Sourced by tools/demo.sh and tools/test.sh: installs what a fresh Debian machine lacks
-# (compiler, CMake, GoogleTest, Python headers and venv), then builds and installs hitscan into
-# .venv with its Python dependencies. Safe to run again: it only installs what is missing.
+# (compiler, CMake, GoogleTest, Embree 3, Python headers and venv), then builds and installs
+# hitscan into .venv with its Python dependencies. Safe to run again: it only installs what is
+# missing.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
@@ -9,6 +10,8 @@ command -v g++ >/dev/null || need_apt+=(g++)
 command -v cmake >/dev/null || need_apt+=(cmake)
 command -v python3 >/dev/null || need_apt+=(python3)
 dpkg -s libgtest-dev >/dev/null 2>&1 || [ -f /usr/include/gtest/gtest.h ] || need_apt+=(libgtest-dev)
+# Embree 3, for the C++ peer of `hitscan bench --compare embree` (bench/embree3_peer.cpp).
+dpkg -s libembree-dev >/dev/null 2>&1 || [ -f /usr/include/embree3/rtcore.h ] || need_apt+=(libembree-dev)
 if command -v python3 >/dev/null; then
   python3 -c 'import sysconfig, os, sys; sys.exit(not os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h")))' \
     || need_apt+=(python3-dev)
