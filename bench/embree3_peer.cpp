@@ -62,7 +62,8 @@ std::vector<char> read_file(const std::string& path) {
 // Reads the header fields and arrays in order, checking the file is exactly as long as they say.
 class Reader {
  public:
-  Reader(std::vector<char> data, std::string path) : data_(std::move(data)), path_(std::move(path)) {}
+  Reader(std::vector<char> data, std::string path)
+      : data_(std::move(data)), path_(std::move(path)) {}
   void magic(const char (&m)[9]) {
     if (data_.size() < 8 || std::memcmp(data_.data(), m, 8) != 0)
       fail(path_ + ": not a " + std::string(m, 8) + " file");
@@ -290,9 +291,8 @@ RTCScene build_scene(RTCDevice device, const MeshData& m, RTCBuildQuality qualit
   RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
   rtcSetGeometryBuildQuality(geom, quality);
   // Embree's own buffers (padded as it needs); the copy is part of the timed build.
-  auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0,
-                                                        RTC_FORMAT_FLOAT3, 3 * sizeof(float),
-                                                        m.vertex_count));
+  auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(
+      geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), m.vertex_count));
   auto* f = static_cast<std::int32_t*>(rtcSetNewGeometryBuffer(
       geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(std::int32_t), m.face_count));
   std::memcpy(v, m.vertices.data(), m.vertices.size() * sizeof(float));
@@ -304,9 +304,11 @@ RTCScene build_scene(RTCDevice device, const MeshData& m, RTCBuildQuality qualit
   return scene;
 }
 
-void write_file(const std::string& path, const std::vector<std::pair<const void*, std::size_t>>& parts) {
+void write_file(const std::string& path,
+                const std::vector<std::pair<const void*, std::size_t>>& parts) {
   std::ofstream f(path, std::ios::binary);
-  for (const auto& [p, bytes] : parts) f.write(static_cast<const char*>(p), static_cast<std::streamsize>(bytes));
+  for (const auto& [p, bytes] : parts)
+    f.write(static_cast<const char*>(p), static_cast<std::streamsize>(bytes));
   if (!f) fail("cannot write " + path);
 }
 
@@ -314,7 +316,9 @@ void write_answers(const std::string& path, const RaySet& s, const Answers& a) {
   if (s.occluded) {
     write_file(path, {{a.occluded.data(), s.n}});
   } else {
-    write_file(path, {{a.prim.data(), 4 * s.n}, {a.t.data(), 4 * s.n}, {a.u.data(), 4 * s.n},
+    write_file(path, {{a.prim.data(), 4 * s.n},
+                      {a.t.data(), 4 * s.n},
+                      {a.u.data(), 4 * s.n},
                       {a.v.data(), 4 * s.n}});
   }
 }
@@ -338,10 +342,14 @@ std::string json_string(const std::string& s) {
 
 const char* tasking_name(ssize_t t) {
   switch (t) {
-    case 0: return "internal";
-    case 1: return "TBB";
-    case 2: return "PPL";
-    default: return "unknown";
+    case 0:
+      return "internal";
+    case 1:
+      return "TBB";
+    case 2:
+      return "PPL";
+    default:
+      return "unknown";
   }
 }
 
@@ -422,18 +430,18 @@ int main(int argc, char** argv) {
       fail("unknown argument " + a + " (see --help)");
     }
   }
-  const std::map<std::string, RTCBuildQuality> qualities{
-      {"low", RTC_BUILD_QUALITY_LOW}, {"medium", RTC_BUILD_QUALITY_MEDIUM},
-      {"high", RTC_BUILD_QUALITY_HIGH}};
+  const std::map<std::string, RTCBuildQuality> qualities{{"low", RTC_BUILD_QUALITY_LOW},
+                                                         {"medium", RTC_BUILD_QUALITY_MEDIUM},
+                                                         {"high", RTC_BUILD_QUALITY_HIGH}};
   if (!qualities.count(quality_name))
     fail("--quality " + quality_name + "; expected low, medium or high");
   const RTCBuildQuality quality = qualities.at(quality_name);
 
   RTCDevice probe = rtcNewDevice("threads=1");
-  if (!probe) fail("rtcNewDevice failed (error " + std::to_string(rtcGetDeviceError(nullptr)) + ")");
+  if (!probe)
+    fail("rtcNewDevice failed (error " + std::to_string(rtcGetDeviceError(nullptr)) + ")");
   const std::string about =
-      "\"embree_version\": " + json_string(RTC_VERSION_STRING) +
-      ", \"native_ray16\": " +
+      "\"embree_version\": " + json_string(RTC_VERSION_STRING) + ", \"native_ray16\": " +
       (rtcGetDeviceProperty(probe, RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED) ? "true" : "false") +
       ", \"tasking_system\": " +
       json_string(tasking_name(rtcGetDeviceProperty(probe, RTC_DEVICE_PROPERTY_TASKING_SYSTEM)));
@@ -489,11 +497,11 @@ int main(int argc, char** argv) {
     rtcReleaseDevice(device);
   }
 
-  std::string out = "{\"peer\": \"embree3\", " + about + ", \"build_quality\": " +
-                    json_string(quality_name) +
-                    ", \"scene_flags\": \"none (robust off)\", \"chunk_rays\": " +
-                    std::to_string(kChunk) + ", \"repeat\": " + std::to_string(repeat) +
-                    ", \"triangles\": " + std::to_string(mesh.face_count) + ", \"threads\": [";
+  std::string out =
+      "{\"peer\": \"embree3\", " + about + ", \"build_quality\": " + json_string(quality_name) +
+      ", \"scene_flags\": \"none (robust off)\", \"chunk_rays\": " + std::to_string(kChunk) +
+      ", \"repeat\": " + std::to_string(repeat) +
+      ", \"triangles\": " + std::to_string(mesh.face_count) + ", \"threads\": [";
   for (std::size_t i = 0; i < thread_counts.size(); ++i)
     out += (i ? ", " : "") + std::to_string(thread_counts[i]);
   out += "], \"build_seconds\": {";
