@@ -1,9 +1,15 @@
 """Timing harness: build time and MRays/s per structure and ray kind, agreement with naive,
-and Embree 4 (embreex) measured side by side in the same run (docs/benchmarks.md); next to
-them each tree's SAH cost and EPO, and the work per ray it predicts against the work counted
-(nodes visited, triangles tested) in one extra, untimed run of each ray kind.
+and peers measured side by side on the same rays in the same run (docs/benchmarks.md); next
+to them each tree's SAH cost and EPO, and the work per ray it predicts against the work
+counted (nodes visited, triangles tested) in one extra, untimed run of each ray kind.
 
-    result = run_bench(hitscan.load("bunny"), compare_embree=True)
+Peers (`compare=`): "embree" is Embree 4 through embreex (a serial loop holding the GIL: 1 thread)
+and Embree 3 through the C++ driver bench/embree3_peer.cpp (`hitscan_embree3_peer`: one ray
+at a time and 16-ray packets, at every thread count measured); "mitsuba" is Mitsuba 3's
+llvm_ad_rgb variant. A peer that is not installed or not built is reported as not measured;
+the bench goes on without it.
+
+    result = run_bench(hitscan.load("bunny"), compare=["embree"])
     print(format_tables(result))
 
 Speed claims are ratios within one run: the machines are shared and drift between runs.
@@ -11,11 +17,17 @@ Speed claims are ratios within one run: the machines are shared and drift betwee
 
 from __future__ import annotations
 
+import functools
+import json
 import os
 import platform
 import statistics
+import struct
+import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -23,7 +35,7 @@ from . import __version__
 from ._core import HitscanError
 from .api import Hits, build, structures as registered_structures
 from .camera import make_camera
-from .rays import KINDS, make_rays
+from .rays import KINDS, make_rays, strided_index
 from .stats import build_kwargs, costs_text, quality
 
 #: naive is timed on at most this many ray-triangle pairs per ray kind, to keep runs short.
@@ -35,7 +47,20 @@ T_RTOL = 1e-4
 #: Default structures leave naive out above this many triangles (it is O(rays x triangles)).
 NAIVE_MAX_TRIANGLES = 100_000
 
-EMBREE = "embree"
+EMBREE = "embree"  # the embreex row's structure name (and the --compare name of both Embrees)
+EMBREE3 = "embree3"
+EMBREE3_MODES = ("single", "packet16")
+MITSUBA = "mitsuba"
+#: What compare= accepts.
+PEERS = (EMBREE, MITSUBA)
+#: Structure names of the peers' rows in results and agreement, and their labels in tables.
+PEER_LABELS = {EMBREE: "embree (embreex)", f"{EMBREE3}.single": "embree3 single",
+               f"{EMBREE3}.packet16": "embree3 packet16", MITSUBA: "mitsuba"}
+#: The driver's name, and where it is looked for after $HITSCAN_EMBREE3_PEER.
+EMBREE3_DRIVER = "hitscan_embree3_peer"
+EMBREE3_BUILD_PATH = Path("build") / "release" / "bench" / EMBREE3_DRIVER
+EMBREE3_QUALITIES = ("low", "medium", "high")
+MITSUBA_VARIANT = "llvm_ad_rgb"
 
 
 def default_structures(mesh) -> list[str]:
@@ -104,6 +129,178 @@ def embree_status() -> tuple[bool, str]:
         return True, "unknown"
 
 
+# --- Embree 3: the C++ driver bench/embree3_peer.cpp ------------------------------------------
+
+def embree3_driver() -> tuple[Path | None, str]:
+    """(path of hitscan_embree3_peer, "") or (None, why not): $HITSCAN_EMBREE3_PEER if set
+    (and then only it), else build/release/bench/hitscan_embree3_peer under the current
+    directory or the source tree this package was loaded from."""
+    env = os.environ.get("HITSCAN_EMBREE3_PEER")
+    if env:
+        p = Path(env)
+        if p.is_file() and os.access(p, os.X_OK):
+            return p, ""
+        return None, f"HITSCAN_EMBREE3_PEER={env} is not an executable file"
+    places = [Path.cwd() / EMBREE3_BUILD_PATH,
+              Path(__file__).resolve().parents[2] / EMBREE3_BUILD_PATH]
+    for p in dict.fromkeys(places):
+        if p.is_file() and os.access(p, os.X_OK):
+            return p, ""
+    return None, (f"{EMBREE3_DRIVER} not built (looked in $HITSCAN_EMBREE3_PEER, "
+                  + ", ".join(str(p) for p in dict.fromkeys(places))
+                  + "); it needs libembree-dev, then cmake --preset release && "
+                  f"cmake --build --preset release --target {EMBREE3_DRIVER}")
+
+
+def embree3_status() -> tuple[bool, str, dict]:
+    """(available, "Embree 3.13.5" or the reason it is not, the driver's --version JSON with
+    its path under "driver")."""
+    path, why = embree3_driver()
+    if path is None:
+        return False, why, {}
+    try:
+        p = subprocess.run([str(path), "--version"], capture_output=True, text=True, timeout=60)
+        about = json.loads(p.stdout) if p.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError, ValueError) as exc:
+        return False, f"{path} --version failed ({type(exc).__name__}: {exc})", {}
+    if not isinstance(about, dict):
+        err = (p.stderr.strip().splitlines() or [f"exit status {p.returncode}"])[-1]
+        return False, f"{path} --version failed: {err}", {}
+    about["driver"] = str(path)
+    return True, f"Embree {about.get('embree_version', '?')}", about
+
+
+def _write_mesh_file(path, mesh) -> None:
+    v = np.ascontiguousarray(mesh.vertices, np.float32)
+    f = np.ascontiguousarray(mesh.faces, np.int32)
+    with open(path, "wb") as out:
+        out.write(b"HSMESH01" + struct.pack("<QQ", len(v), len(f)))
+        out.write(v.tobytes())
+        out.write(f.tobytes())
+
+
+def _write_rays_file(path, rs) -> None:
+    with open(path, "wb") as out:
+        out.write(b"HSRAYS01" + struct.pack("<QII", len(rs), int(rs.query == "occluded"), 0))
+        for a in (rs.origins, rs.directions, rs.tmin, rs.tmax):
+            out.write(np.ascontiguousarray(a, np.float32).tobytes())
+
+
+def _read_hits_file(path, rs):
+    """The driver's answers for rs: Hits, or a bool array for occlusion."""
+    n = len(rs)
+    if rs.query == "occluded":
+        return np.fromfile(path, np.uint8, n) != 0
+    prim = np.fromfile(path, np.int32, n)
+    rest = np.fromfile(path, np.float32, 3 * n, offset=4 * n)
+    if len(prim) != n or len(rest) != 3 * n:
+        raise RuntimeError(f"{path}: {EMBREE3_DRIVER} wrote fewer answers than rays")
+    return Hits(rest[:n].copy(), prim, rest[n:2 * n].copy(), rest[2 * n:].copy())
+
+
+def run_embree3(driver, mesh, ray_sets: dict, thread_counts, repeat: int,
+                quality: str = "medium"):
+    """Run the driver once on ray_sets (name -> RaySet): (its JSON, {name: {mode: answers}}).
+    Raises RuntimeError with the driver's last error line if it fails."""
+    with tempfile.TemporaryDirectory(prefix="hitscan_embree3_") as tmp:
+        tmp = Path(tmp)
+        _write_mesh_file(tmp / "mesh.bin", mesh)
+        cmd = [str(driver), "--mesh", str(tmp / "mesh.bin"), "--threads",
+               ",".join(str(t) for t in thread_counts), "--repeat", str(int(repeat)),
+               "--quality", quality, "--hits", str(tmp)]
+        for k, rs in ray_sets.items():
+            _write_rays_file(tmp / f"{k}.rays", rs)
+            cmd += ["--rays", f"{k}={tmp / f'{k}.rays'}"]
+        p = subprocess.run(cmd, capture_output=True, text=True)
+        if p.returncode != 0:
+            err = (p.stderr.strip().splitlines() or [f"exit status {p.returncode}"])[-1]
+            raise RuntimeError(f"{EMBREE3_DRIVER} failed: {err}")
+        out = json.loads(p.stdout)
+        answers = {k: {m: _read_hits_file(tmp / f"{k}.{m}.hits", rs) for m in EMBREE3_MODES}
+                   for k, rs in ray_sets.items()}
+    return out, answers
+
+
+# --- Mitsuba 3 ----------------------------------------------------------------------------------
+
+@functools.lru_cache(maxsize=None)
+def mitsuba_status() -> tuple[bool, str]:
+    """(available, "Mitsuba 3.x.y, Dr.Jit a.b.c, llvm_ad_rgb" or the reason it is not). The
+    llvm variant needs libLLVM at run time; one tiny kernel is run to be sure it works."""
+    try:
+        import drjit as dr
+        import mitsuba as mi
+
+        mi.set_variant(MITSUBA_VARIANT)
+        x = dr.arange(mi.Float, 4) * 2
+        dr.eval(x)
+        if np.asarray(x).tolist() != [0, 2, 4, 6]:
+            raise RuntimeError("a test kernel gave wrong results")
+    except Exception as exc:  # ImportError, no libLLVM, an unsupported CPU, ...
+        return False, (f"mitsuba {MITSUBA_VARIANT} does not run ({type(exc).__name__}: "
+                       f"{str(exc).strip().splitlines()[0] if str(exc).strip() else ''}); "
+                       "pip install mitsuba, and libLLVM (Debian: llvm)")
+    return True, f"Mitsuba {mi.__version__}, Dr.Jit {dr.__version__}, {MITSUBA_VARIANT}"
+
+
+class MitsubaPeer:
+    """Mitsuba 3 (llvm_ad_rgb: Embree inside, called on wide packets from Dr.Jit's kernels).
+    The scene is built from the mesh when constructed (the upload of the arrays included);
+    rays() converts a RaySet to a Ray3f once (not part of the timed queries); trace() runs
+    scene.ray_intersect_preliminary (t, prim, u, v: what hitscan returns) or scene.ray_test,
+    and waits for the kernel."""
+
+    def __init__(self, mesh):
+        import mitsuba as mi
+
+        mi.set_variant(MITSUBA_VARIANT)
+        v = np.ascontiguousarray(mesh.vertices, np.float32)
+        f = np.ascontiguousarray(mesh.faces, np.uint32)
+        shape = mi.Mesh("hitscan", vertex_count=len(v), face_count=len(f),
+                        has_vertex_normals=False, has_vertex_texcoords=False)
+        params = mi.traverse(shape)
+        params["vertex_positions"] = mi.Float(v.ravel())
+        params["faces"] = mi.UInt(f.ravel())
+        params.update()
+        self.scene = mi.load_dict({"type": "scene", "mesh": shape})  # Embree builds here
+
+    @staticmethod
+    def rays(rs):
+        """rs as a Mitsuba Ray3f. Mitsuba's rays have no tmin (every RaySet's is 0)."""
+        import mitsuba as mi
+
+        if np.any(rs.tmin != 0):
+            raise HitscanError("mitsuba: rays with tmin > 0 cannot be expressed")
+        cols = [mi.Float(np.ascontiguousarray(a[:, i])) for a in (rs.origins, rs.directions)
+                for i in range(3)]
+        return mi.Ray3f(mi.Point3f(*cols[:3]), mi.Vector3f(*cols[3:]),
+                        mi.Float(np.ascontiguousarray(rs.tmax)), 0.0, [])
+
+    def trace(self, ray, query: str):
+        import drjit as dr
+
+        if query == "occluded":
+            out = self.scene.ray_test(ray)
+            dr.eval(out)
+        else:
+            out = self.scene.ray_intersect_preliminary(ray)
+            dr.eval(out.t, out.prim_index, out.prim_uv)
+        dr.sync_thread()
+        return out
+
+    @staticmethod
+    def answers(out, query: str):
+        """trace()'s result as Hits or a bool array."""
+        if query == "occluded":
+            return np.asarray(out, bool)
+        t = np.asarray(out.t, np.float32)
+        hit = np.isfinite(t)
+        prim = np.where(hit, np.asarray(out.prim_index).astype(np.int64), -1).astype(np.int32)
+        u = np.where(hit, np.asarray(out.prim_uv.x, np.float32), 0).astype(np.float32)
+        v = np.where(hit, np.asarray(out.prim_uv.y, np.float32), 0).astype(np.float32)
+        return Hits(np.where(hit, t, np.float32(np.inf)).astype(np.float32), prim, u, v)
+
+
 def agreement(ref, got, query: str) -> dict:
     """Fractions of rays agreeing with the reference: hit/miss, t (relative T_RTOL) and prim
     (a different prim at the same t is a tie, which agrees). t and prim are None for
@@ -132,7 +329,7 @@ def _machine() -> dict:
             "hitscan": __version__}
 
 
-def _check(mesh, structures, kinds, repeat, threads, size):
+def _check(mesh, structures, kinds, repeat, threads, size, compare=(), quality="medium"):
     known = registered_structures()
     bad = [s for s in structures if s not in known]
     if bad or not structures:
@@ -149,6 +346,108 @@ def _check(mesh, structures, kinds, repeat, threads, size):
                            "(0 = all cores)")
     if size[0] < 1 or size[1] < 1:
         raise HitscanError(f"bench: size {size[0]}x{size[1]}; expected at least 1x1")
+    bad = [p for p in compare if p not in PEERS]
+    if bad:
+        raise HitscanError(f"bench: unknown peer {bad[0]!r}; expected some of {', '.join(PEERS)}")
+    if quality not in EMBREE3_QUALITIES:
+        raise HitscanError(f"bench: embree3 build quality {quality!r}; expected one of "
+                           f"{', '.join(EMBREE3_QUALITIES)}")
+
+
+def _set_speed(row: dict, kind: str, rays: int, seconds: float) -> None:
+    row["rays"][kind] = rays
+    row["seconds"][kind] = seconds
+    row["mrays"][kind] = rays / seconds / 1e6 if seconds and seconds > 0 and rays else None
+
+
+def _peer_row(structure: str, peer: str, mode: str, threads: int, build_seconds) -> dict:
+    """A result row for a peer: the hitscan rows' keys (tree quality None) plus peer and mode."""
+    return {"structure": structure, "peer": peer, "mode": mode, "threads": threads,
+            "build_seconds": build_seconds, **{k: None for k in quality({})}, "subset": False,
+            "rays": {}, "seconds": {}, "mrays": {}}
+
+
+def _subset(answers, index):
+    if isinstance(answers, Hits):
+        return Hits(answers.t[index], answers.prim[index], answers.u[index], answers.v[index])
+    return answers[index]
+
+
+def is_peer(row: dict) -> bool:
+    """Whether a result row is a peer's (else one of hitscan's structures)."""
+    return row.get("peer") is not None
+
+
+def fastest_peers(rows, kinds) -> dict:
+    """{str(threads): {kind: {"peer": structure, "mrays": m} or None}}: the fastest peer row
+    on each ray kind at each thread count a peer was measured at."""
+    out: dict = {}
+    for r in rows:
+        if not is_peer(r):
+            continue
+        per_kind = out.setdefault(str(r["threads"]), {k: None for k in kinds})
+        for k in kinds:
+            m = r["mrays"].get(k)
+            if m and (per_kind[k] is None or m > per_kind[k]["mrays"]):
+                per_kind[k] = {"peer": r["structure"], "mrays": m}
+    return out
+
+
+def add_peer_ratios(rows, kinds) -> dict:
+    """Give each hitscan row "ratio_to_fastest_peer": {kind: {"ratio", "peer"} or None}, its
+    MRays/s over the fastest peer's at the same thread count (> 1: hitscan faster). Returns
+    fastest_peers(rows, kinds)."""
+    fastest = fastest_peers(rows, kinds)
+    if not fastest:
+        return fastest
+    for r in rows:
+        if is_peer(r):
+            continue
+        best = fastest.get(str(r["threads"]), {})
+        r["ratio_to_fastest_peer"] = {
+            k: ({"ratio": r["mrays"][k] / best[k]["mrays"], "peer": best[k]["peer"]}
+                if best.get(k) and r["mrays"].get(k) else None)
+            for k in kinds}
+    return fastest
+
+
+def _run_mitsuba(mesh, ray_sets, check_sets, reference, kinds, thread_counts, repeat, rows,
+                 agree, info, bar) -> None:
+    """Mitsuba at each thread count (Dr.Jit's pool resized; restored afterwards)."""
+    import drjit as dr
+
+    before = dr.thread_count()
+    try:
+        info["convert_seconds"] = {}
+        for t in thread_counts:
+            dr.set_thread_count(t)
+            bar.set_description(f"mitsuba build, {t} thr")
+            peer = None
+
+            def build_once():
+                nonlocal peer
+                peer = None  # free the previous scene first
+                peer = MitsubaPeer(mesh)
+
+            row = _peer_row(MITSUBA, MITSUBA, MITSUBA_VARIANT, t,
+                            _median_seconds(build_once, repeat))
+            bar.update(1)
+            for k in kinds:
+                bar.set_description(f"mitsuba {k}, {t} thr")
+                rs = ray_sets[k]
+                start = time.perf_counter()
+                ray = peer.rays(rs)
+                info["convert_seconds"][k] = time.perf_counter() - start
+                _set_speed(row, k, len(rs),
+                           _median_seconds(lambda: peer.trace(ray, rs.query), repeat))
+                bar.update(1)
+            rows.append(row)
+        agree[MITSUBA] = {k: agreement(reference[k],
+                                       peer.answers(peer.trace(peer.rays(rs), rs.query),
+                                                    rs.query), rs.query)
+                          for k, rs in check_sets.items()}
+    finally:
+        dr.set_thread_count(before)
 
 
 def counted_cost(scene, rs, threads=None) -> dict:
@@ -165,8 +464,9 @@ def counted_cost(scene, rs, threads=None) -> dict:
 
 def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0),
               compare_embree: bool = False, size=(1024, 768), progress: bool = False,
-              camera=None, name: str | None = None, build_options: dict | None = None) -> dict:
-    """Measure every structure (at each thread count) and, optionally, Embree on the same rays.
+              camera=None, name: str | None = None, build_options: dict | None = None,
+              compare=(), embree3_quality: str = "medium") -> dict:
+    """Measure every structure (at each thread count) and, optionally, peers on the same rays.
 
     mesh: a hitscan.Mesh. structures: names (default: default_structures(mesh)). kinds: ray
     kinds from rays.KINDS. repeat: timed runs (and builds) per figure, after one warm-up run.
@@ -175,22 +475,30 @@ def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0
     arguments of hitscan.build() (preset, max_leaf_size, min_leaf_size, bin_count,
     traversal_cost, intersection_cost) applied to every structure measured. Each structure's
     rays are also run once with counters (not timed) for the measured cost per ray.
-    Returns a JSON-ready dict.
+    compare: peers from PEERS: "embree" (embreex at 1 thread, and the Embree 3 driver in both
+    modes at every thread count), "mitsuba" (at every thread count); compare_embree=True is
+    compare=["embree"]. embree3_quality: the driver's build quality (low, medium, high).
+    Peers that are missing are reported as such. Returns a JSON-ready dict.
     """
     from tqdm import tqdm
 
     structures = list(default_structures(mesh) if structures is None else structures)
     kinds = [k for k in KINDS if k in kinds]  # canonical order
     size = (int(size[0]), int(size[1]))
-    _check(mesh, structures, kinds, repeat, threads, size)
+    compare = list(dict.fromkeys([EMBREE] * bool(compare_embree) + list(compare or ())))
+    _check(mesh, structures, kinds, repeat, threads, size, compare, embree3_quality)
     options = build_kwargs(build_options)
     repeat = int(repeat)
     # Distinct thread counts, 0 resolved to the cores we have (1 and 0 coincide on 1 core).
     thread_counts = list(dict.fromkeys(int(t) or cores() for t in threads))
-    embree_ok, embree_info = embree_status() if compare_embree else (False, "not requested")
+    want_embree, want_mitsuba = EMBREE in compare, MITSUBA in compare
+    embree_ok, embree_info = embree_status() if want_embree else (False, "not requested")
+    e3_ok, e3_info, e3_about = embree3_status() if want_embree else (False, "not requested", {})
+    mi_ok, mi_info = mitsuba_status() if want_mitsuba else (False, "not requested")
 
     steps = (len(structures) * len(thread_counts) * (1 + len(kinds)) + 2 + 2 * len(structures)
-             + (1 + len(kinds) if embree_ok else 0))
+             + (1 + len(kinds) if embree_ok else 0) + (1 if e3_ok else 0)
+             + (len(thread_counts) * (1 + len(kinds)) if mi_ok else 0))
     bar = tqdm(total=steps, desc="rays", file=sys.stderr, disable=not progress, leave=False,
                unit="step")
 
@@ -240,10 +548,7 @@ def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0
             for k in kinds:
                 bar.set_description(f"{name_} {k}, {t} thr")
                 rs = timed_sets[k]
-                sec = _median_seconds(lambda: rs.trace(scene, t), repeat)
-                row["rays"][k] = len(rs)
-                row["seconds"][k] = sec
-                row["mrays"][k] = len(rs) / sec / 1e6 if sec > 0 and len(rs) else None
+                _set_speed(row, k, len(rs), _median_seconds(lambda: rs.trace(scene, t), repeat))
                 bar.update(1)
             rows.append(row)
         agree[name_] = {k: agreement(reference[k], check_sets[k].trace(scene), rs.query)
@@ -258,7 +563,7 @@ def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0
                          for k in kinds}}
         step(f"{name_} counters")
 
-    embree = {"requested": bool(compare_embree), "available": embree_ok, "info": embree_info}
+    embree = {"requested": want_embree, "available": embree_ok, "info": embree_info}
     if embree_ok:
         bar.set_description("embree build")
         peer = None
@@ -267,18 +572,13 @@ def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0
             nonlocal peer
             peer = EmbreePeer(mesh)
 
-        row = {"structure": EMBREE, "threads": 1, "build_seconds":
-               _median_seconds(build_embree, repeat, warmup=False),
-               **{k: None for k in quality({})}, "subset": False,
-               "rays": {}, "seconds": {}, "mrays": {}}
+        row = _peer_row(EMBREE, "embreex", "serial loop", 1,
+                        _median_seconds(build_embree, repeat, warmup=False))
         bar.update(1)
         for k in kinds:
             bar.set_description(f"embree {k}")
             rs = ray_sets[k]
-            sec = _median_seconds(lambda: peer.trace(rs), repeat)
-            row["rays"][k] = len(rs)
-            row["seconds"][k] = sec
-            row["mrays"][k] = len(rs) / sec / 1e6 if sec > 0 and len(rs) else None
+            _set_speed(row, k, len(rs), _median_seconds(lambda: peer.trace(rs), repeat))
             bar.update(1)
         rows.append(row)
         agree[EMBREE] = {k: agreement(reference[k], peer.trace(rs), rs.query)
@@ -287,6 +587,48 @@ def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0
             r["ratio_to_embree"] = {k: (r["mrays"][k] / row["mrays"][k]
                                         if r["mrays"][k] and row["mrays"][k] else None)
                                     for k in kinds}
+
+    embree3 = {"requested": want_embree, "available": e3_ok, "info": e3_info, **e3_about}
+    if e3_ok:
+        bar.set_description("embree3 (C++ driver)")
+        try:
+            out, answers = run_embree3(e3_about["driver"], mesh, ray_sets, thread_counts,
+                                       repeat, embree3_quality)
+        except (OSError, RuntimeError, ValueError) as exc:
+            embree3.update(available=False, info=f"{type(exc).__name__}: {exc}")
+        else:
+            embree3.update({k: out[k] for k in ("build_quality", "scene_flags", "chunk_rays",
+                                                "native_ray16", "tasking_system") if k in out})
+            for mode in EMBREE3_MODES:
+                s_name = f"{EMBREE3}.{mode}"
+                for t in thread_counts:
+                    row = _peer_row(s_name, EMBREE3, mode, t, out["build_seconds"][str(t)])
+                    for k in kinds:
+                        _set_speed(row, k, len(ray_sets[k]),
+                                   out["rays"][k]["seconds"][mode][str(t)])
+                    rows.append(row)
+                agree[s_name] = {
+                    k: agreement(reference[k], _subset(answers[k][mode],
+                                                       strided_index(len(rs), AGREE_RAYS)),
+                                 rs.query)
+                    for k, rs in ray_sets.items()}
+        bar.update(1)
+
+    mitsuba = {"requested": want_mitsuba, "available": mi_ok, "info": mi_info,
+               "variant": MITSUBA_VARIANT if mi_ok else None,
+               "timed": "scene.ray_intersect_preliminary (closest hit: t, prim, u, v) or "
+                        "scene.ray_test (occlusion) and the wait for the kernel; converting "
+                        "the rays to Dr.Jit arrays (convert_seconds) and the answers back is "
+                        "not timed"}
+    if mi_ok:
+        try:
+            _run_mitsuba(mesh, ray_sets, check_sets, reference, kinds, thread_counts, repeat,
+                         rows, agree, mitsuba, bar)
+        except Exception as exc:  # a peer failing must not lose the measurements made
+            mitsuba.update(available=False, info=f"failed: {type(exc).__name__}: {exc}")
+            rows[:] = [r for r in rows if r["structure"] != MITSUBA]
+            agree.pop(MITSUBA, None)
+    fastest = add_peer_ratios(rows, kinds)
     bar.close()
 
     cam = make_camera(mesh.bounds, size[0], size[1], camera)
@@ -305,7 +647,8 @@ def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0
                                                               check_sets.items()},
                                 "t_rtol": T_RTOL},
         "results": rows, "agreement": agree, "cost_per_ray": cost, "embree": embree,
-        "machine": _machine(),
+        "peers": {EMBREE: embree, EMBREE3: embree3, MITSUBA: mitsuba}, "compare": compare,
+        "fastest_peer": fastest, "machine": _machine(),
     }
 
 
@@ -326,9 +669,9 @@ def _table(header, rows) -> list[str]:
                       enumerate(zip(r, widths))).rstrip() for r in cells]
 
 
-def _label(row, result) -> str:
-    if row["structure"] == EMBREE:
-        return "embree (embreex)"
+def _label(row, result=None) -> str:
+    if row["structure"] in PEER_LABELS:
+        return PEER_LABELS[row["structure"]]
     return row["structure"] + ("*" if row["subset"] else "")
 
 
@@ -338,6 +681,58 @@ def _cost_cell(m: dict) -> str:
         pct = 100 * m["rays_in_root"] / max(m["rays"], 1)
         cell += f" ({pct:.0f}%)" if pct < 99 else f" ({np.floor(pct * 10) / 10:.1f}%)"
     return cell
+
+
+def _peer_notes(result: dict) -> list[str]:
+    """One line per peer requested: what was measured, or why it was not."""
+    peers = result.get("peers") or {}
+    lines = []
+    e3 = peers.get(EMBREE3) or {}
+    if e3.get("available"):
+        lines.append(f"embree3: {e3['info']} through {EMBREE3_DRIVER} (C++), "
+                     f"{e3.get('build_quality', '?')} build quality, robust off, "
+                     f"{e3.get('tasking_system', '?')} build threads; single: rtcIntersect1/"
+                     "rtcOccluded1 per ray; packet16: rtcIntersect16/rtcOccluded16 on 16 "
+                     f"consecutive rays; chunks of {e3.get('chunk_rays', 256)} rays over "
+                     "the threads, as hitscan")
+    elif e3.get("requested"):
+        lines.append(f"Embree 3: not measured: {e3['info']}")
+    mi = peers.get(MITSUBA) or {}
+    if mi.get("available"):
+        lines.append(f"mitsuba: {mi['info']}; timed: ray_intersect_preliminary / ray_test "
+                     "and the wait for the kernel, not the conversion of the rays to Dr.Jit "
+                     "arrays")
+    elif mi.get("requested"):
+        lines.append(f"Mitsuba: not measured: {mi['info']}")
+    return lines
+
+
+def _fastest_peer_table(result: dict) -> list[str]:
+    """hitscan's MRays/s over the fastest peer's, per ray kind and thread count, naming it."""
+    fastest = result.get("fastest_peer") or {}
+    if not fastest:
+        return []
+    kinds = result["kinds"]
+    lines = ["ratio to the fastest peer on the same rays at the same thread count (> 1: hitscan "
+             "faster); the (fastest peer) rows name it"]
+    body = [["(fastest peer)", t, *(PEER_LABELS.get(c["peer"], c["peer"]) if c else "-"
+                                    for c in (per_kind[k] for k in kinds))]
+            for t, per_kind in sorted(fastest.items(), key=lambda kv: int(kv[0]))]
+    missing = set()
+    for r in result["results"]:
+        if is_peer(r) or r["structure"] == EMBREE:
+            continue
+        ratios = r.get("ratio_to_fastest_peer") or {}
+        if str(r["threads"]) not in fastest:
+            missing.add(r["threads"])
+        body.append([_label(r), str(r["threads"]),
+                     *(_fmt(ratios[k]["ratio"]) if ratios.get(k) else "-" for k in kinds)])
+    lines += _table(["structure", "threads", *kinds], body)
+    if missing:
+        lines.append("no peer measured at " + ", ".join(f"{t} thread(s)" for t in sorted(missing))
+                     + ": '-'")
+    lines.append("")
+    return lines
 
 
 def format_tables(result: dict) -> str:
@@ -352,7 +747,7 @@ def format_tables(result: dict) -> str:
              "rays: " + ", ".join(f"{k} {n:,}" for k, n in result["rays"].items()), ""]
 
     opts = result.get("build_options") or {}
-    tree_rows = [r for r in result["results"] if r["structure"] != EMBREE]
+    tree_rows = [r for r in result["results"] if not is_peer(r) and r["structure"] != EMBREE]
     lines.append("MRays/s (higher is better); build in seconds, median of the builds; SAH cost "
                  f"and EPO in triangle tests ({costs_text(tree_rows)})"
                  + ("; build options: " + ", ".join(f"{k} {v}" for k, v in opts.items())
@@ -365,6 +760,7 @@ def format_tables(result: dict) -> str:
     if any(r["subset"] for r in result["results"]):
         lines.append(f"* naive: timed on at most {result['naive_max_rays']:,} rays of each kind "
                      f"(rays x triangles under {NAIVE_PAIRS:.0e})")
+    lines += _peer_notes(result)
 
     emb = result["embree"]
     lines.append("")
@@ -373,12 +769,13 @@ def format_tables(result: dict) -> str:
                      "faster; embreex is a serial loop, 1 thread)")
         body = [[_label(r, result), str(r["threads"]),
                  *(_fmt(r["ratio_to_embree"][k]) for k in kinds)]
-                for r in result["results"] if r["structure"] != EMBREE]
+                for r in result["results"] if not is_peer(r) and r["structure"] != EMBREE]
         lines += _table(["structure", "threads", *kinds], body)
         lines.append("")
     elif emb["requested"]:
         lines.append(f"Embree: not measured: {emb['info']}")
         lines.append("")
+    lines += _fastest_peer_table(result)
 
     ref = result["agreement_reference"]["rays"]
     lines.append("agreement with naive on " + ", ".join(f"{n:,} {k}" for k, n in ref.items())
@@ -390,7 +787,7 @@ def format_tables(result: dict) -> str:
             a = per_kind[k]
             cells.append("/".join(f"{a[f]:.4f}" for f in ("hit", "t", "prim")
                                   if a[f] is not None))
-        body.append(["embree (embreex)" if s == EMBREE else s, *cells])
+        body.append([PEER_LABELS.get(s, s), *cells])
     lines += _table(["structure", *kinds], body)
 
     cost = result.get("cost_per_ray") or {}

@@ -177,7 +177,9 @@ def _parser() -> argparse.ArgumentParser:
                        description="Build each structure and time it on the benchmark rays "
                        "(primary, shadow, diffuse, random; docs/benchmarks.md): median of "
                        "--repeat runs after a warm-up, at each thread count, with agreement "
-                       "against naive and, with --compare embree, Embree measured in the same run.")
+                       "against naive and, with --compare, peers (Embree 4, Embree 3, "
+                       "Mitsuba 3) measured in the same run, with each structure's ratio to "
+                       "the fastest of them.")
     b.add_argument("scene", nargs="?", default=DEFAULT_SCENE, metavar="SCENE", help=SCENE_HELP)
     b.add_argument("--structures", type=_names, default=None, metavar="A,B",
                    help="comma-separated structures (default: all registered ones, without naive "
@@ -190,8 +192,16 @@ def _parser() -> argparse.ArgumentParser:
                    help="comma-separated thread counts, 0 = all cores (default: 1,0)")
     b.add_argument("--size", type=_size, default=(1024, 768), metavar="WxH",
                    help="primary ray resolution; random rays are as many (default: 1024x768)")
-    b.add_argument("--compare", choices=["embree"], default=None,
-                   help="also measure Embree 4 through embreex on the same rays")
+    b.add_argument("--compare", type=_names, action="append", default=None, metavar="PEER",
+                   help="also measure peers on the same rays (comma list or repeated): embree "
+                   "(Embree 4 through embreex at 1 thread, and Embree 3 through the C++ driver "
+                   "hitscan_embree3_peer, one ray at a time and in 16-ray packets, at every "
+                   "thread count; the driver is found through $HITSCAN_EMBREE3_PEER or in "
+                   "build/release/bench), mitsuba (Mitsuba 3, llvm_ad_rgb, at every thread "
+                   "count); a peer that is missing is reported and left out")
+    b.add_argument("--embree3-quality", choices=["low", "medium", "high"], default="medium",
+                   help="build quality of the Embree 3 peer (default: medium, Embree's "
+                   "default; high adds spatial splits)")
     b.add_argument("--camera", default="outside", metavar="VIEW",
                    help="outside (default), inside (the interior view of sibenik or "
                    "crytek_sponza) or eye/target as --camera=ex,ey,ez/tx,ty,tz")
@@ -271,7 +281,8 @@ def _cmd_stats(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    from .bench import default_structures, embree_status, format_tables, run_bench
+    from .bench import (PEERS, default_structures, embree3_status, embree_status,
+                        format_tables, mitsuba_status, run_bench)
     from .camera import parse_viewpoint
     from .rays import KINDS
 
@@ -283,16 +294,32 @@ def _cmd_bench(args) -> int:
         raise UsageError("bench: --structures and --kinds need at least one name")
     options = _build_options("bench", args)
     viewpoint = parse_viewpoint(args.camera, args.scene)
+    compare = list(dict.fromkeys(p for group in args.compare or [] for p in group))
+    for peer in compare:
+        if peer not in PEERS:
+            raise UsageError(f"bench: unknown peer {peer!r} in --compare; expected some of "
+                             f"{', '.join(PEERS)}")
+    if args.compare is not None and not compare:
+        raise UsageError("bench: --compare needs at least one peer")
     mesh = _load(args.scene)
-    if args.compare == "embree":
+    if "embree" in compare:
         ok, why = embree_status()
         if not ok:
-            print(f"hitscan: warning: {why}; continuing without Embree", file=sys.stderr)
+            print(f"hitscan: warning: {why}; continuing without Embree 4", file=sys.stderr)
+        ok, why, _ = embree3_status()
+        if not ok:
+            print(f"hitscan: warning: Embree 3: {why}; continuing without Embree 3",
+                  file=sys.stderr)
+    if "mitsuba" in compare:
+        ok, why = mitsuba_status()
+        if not ok:
+            print(f"hitscan: warning: {why}; continuing without Mitsuba", file=sys.stderr)
     start = time.perf_counter()
     result = run_bench(mesh, args.structures or default_structures(mesh), args.kinds or KINDS,
-                       args.repeat, args.threads, args.compare == "embree", args.size,
+                       args.repeat, args.threads, False, args.size,
                        progress=sys.stderr.isatty() and not args.no_progress, camera=viewpoint,
-                       name=os.path.basename(str(args.scene)), build_options=options)
+                       name=os.path.basename(str(args.scene)), build_options=options,
+                       compare=compare, embree3_quality=args.embree3_quality)
     result["wall_seconds"] = time.perf_counter() - start
     print(format_tables(result))
     print(f"\nbench took {result['wall_seconds']:.1f} s")
