@@ -1,9 +1,11 @@
 """Ray sets, camera and the bench harness, on small ray sets of the bundled bunny."""
 
 import json
+import os
 import subprocess
 import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,13 +14,38 @@ import hitscan
 from hitscan import bench
 from hitscan.camera import default_camera, scene_frame
 from hitscan.cli import main
-from hitscan.rays import KINDS, SHADOW_TMAX, face_normals, make_rays
+from hitscan.rays import KINDS, SHADOW_TMAX, RaySet, face_normals, make_rays
+
+from conftest import random_rays, random_soup
 
 SMALL = ["--size", "32x24", "--repeat", "1", "--threads", "1"]
 
 
+REPO = Path(__file__).resolve().parents[2]
+#: The Embree 3 driver this checkout builds (tools/test.sh builds the release preset first).
+EMBREE3_DRIVER = Path(os.environ.get("HITSCAN_EMBREE3_PEER")
+                      or REPO / "build" / "release" / "bench" / "hitscan_embree3_peer")
+
+
 def has_embreex():
     return bench.embree_status()[0]
+
+
+@pytest.fixture
+def embree3(monkeypatch):
+    """The built Embree 3 driver, pointed at through HITSCAN_EMBREE3_PEER; skips without it."""
+    if not (EMBREE3_DRIVER.is_file() and os.access(EMBREE3_DRIVER, os.X_OK)):
+        pytest.skip(f"Embree 3 driver not built ({EMBREE3_DRIVER}; needs libembree-dev)")
+    monkeypatch.setenv("HITSCAN_EMBREE3_PEER", str(EMBREE3_DRIVER))
+    ok, info, about = bench.embree3_status()
+    assert ok, info
+    return about
+
+
+@pytest.fixture
+def no_embree3(monkeypatch, tmp_path):
+    """HITSCAN_EMBREE3_PEER pointing at a file that does not exist."""
+    monkeypatch.setenv("HITSCAN_EMBREE3_PEER", str(tmp_path / "no_such_driver"))
 
 
 @pytest.fixture(scope="module")
@@ -211,3 +238,150 @@ def test_counted_runs_apart_from_timed_runs(bunny, monkeypatch):
     assert sum(binned) == 2  # one counted run per kind
     assert binned.count(False) >= 2 * (1 + 2)  # warm-up and timed runs, uncounted
     assert r["cost_per_ray"]["bvh2.binned"]["measured"]["primary"]["rays"] == 16 * 12
+
+
+def _row(structure, threads, peer=None, **mrays):
+    return {"structure": structure, "threads": threads, "peer": peer, "mrays": mrays}
+
+
+def test_ratio_to_fastest_peer_per_kind_and_thread_count():
+    rows = [_row("bvh2.binned", 1, primary=10.0, random=2.0),
+            _row("bvh2.binned", 2, primary=20.0, random=4.0),
+            _row("embree", 1, "embreex", primary=5.0, random=3.0),
+            _row("embree3.single", 1, "embree3", primary=8.0, random=4.0),
+            _row("embree3.packet16", 1, "embree3", primary=16.0, random=3.5),
+            _row("embree3.packet16", 2, "embree3", primary=25.0, random=None),
+            _row("mitsuba", 2, "mitsuba", primary=24.0, random=5.0)]
+    fastest = bench.add_peer_ratios(rows, ["primary", "random"])
+    assert fastest == {"1": {"primary": {"peer": "embree3.packet16", "mrays": 16.0},
+                             "random": {"peer": "embree3.single", "mrays": 4.0}},
+                       "2": {"primary": {"peer": "embree3.packet16", "mrays": 25.0},
+                             "random": {"peer": "mitsuba", "mrays": 5.0}}}
+    one, two = rows[0]["ratio_to_fastest_peer"], rows[1]["ratio_to_fastest_peer"]
+    assert one == {"primary": {"ratio": 10 / 16, "peer": "embree3.packet16"},
+                   "random": {"ratio": 0.5, "peer": "embree3.single"}}
+    assert two == {"primary": {"ratio": 0.8, "peer": "embree3.packet16"},
+                   "random": {"ratio": 0.8, "peer": "mitsuba"}}
+    assert all("ratio_to_fastest_peer" not in r for r in rows[2:])
+    # No peer at a thread count: no ratio there.
+    rows = [_row("naive", 4, primary=1.0), _row("embree", 1, "embreex", primary=2.0)]
+    bench.add_peer_ratios(rows, ["primary"])
+    assert rows[0]["ratio_to_fastest_peer"] == {"primary": None}
+
+
+def test_embree3_driver_absent(no_embree3, tmp_path, capsys):
+    ok, info, _ = bench.embree3_status()
+    assert not ok and "HITSCAN_EMBREE3_PEER" in info and "no_such_driver" in info
+    out = tmp_path / "n.json"
+    assert main(["bench", *SMALL, "--structures", "bvh2.median", "--kinds", "primary",
+                 "--compare", "embree", "--no-progress", "--json", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert "continuing without Embree 3" in captured.err
+    assert "Embree 3: not measured: HITSCAN_EMBREE3_PEER=" in captured.out
+    r = json.loads(out.read_text())
+    e3 = r["peers"]["embree3"]
+    assert e3["requested"] and not e3["available"] and "no_such_driver" in e3["info"]
+    assert not any(row["structure"].startswith("embree3") for row in r["results"])
+    assert r["results"][0]["mrays"]["primary"] > 0
+
+
+def test_embree3_driver_agrees_with_naive(embree3, tmp_path):
+    """The driver's answers on a random soup, in both modes: a ray count that leaves a partial
+    packet and a partial chunk, per-ray tmin and tmax, both queries."""
+    rng = np.random.default_rng(7)
+    v, f = random_soup(rng, 200)
+    mesh = hitscan.Mesh(v, f)
+    o, d = random_rays(rng, 1000 + 13)
+    n = len(o)
+    tmin = np.where(np.arange(n) % 3 == 0, 0.3, 0.0).astype(np.float32)
+    tmax = np.where(np.arange(n) % 5 == 0, 0.8, np.inf).astype(np.float32)
+    sets = {q: RaySet(q, o.astype(np.float32), d.astype(np.float32), tmin, tmax, q)
+            for q in ("intersect", "occluded")}
+    out, answers = bench.run_embree3(embree3["driver"], mesh, sets, [1, 2], 1, "high")
+    assert out["build_quality"] == "high" and out["threads"] == [1, 2]
+    assert set(out["build_seconds"]) == {"1", "2"}
+    naive = hitscan.build(mesh, structure="naive")
+    for q, rs in sets.items():
+        assert out["rays"][q]["rays"] == n and out["rays"][q]["query"] == q
+        ref = rs.trace(naive)
+        for mode in bench.EMBREE3_MODES:
+            assert all(out["rays"][q]["seconds"][mode][t] > 0 for t in ("1", "2"))
+            a = bench.agreement(ref, answers[q][mode], q)
+            assert a["hit"] >= 0.995 and (a["t"] is None or a["t"] >= 0.995), (q, mode, a)
+            if q == "intersect":  # u, v of the same triangle hit
+                got = answers[q][mode]
+                same = (got.prim == ref.prim) & (ref.prim >= 0)
+                assert np.allclose(got.u[same], ref.u[same], atol=1e-4)
+        if q == "intersect":
+            assert np.array_equal(answers[q]["single"].prim, answers[q]["packet16"].prim)
+
+
+def test_bench_compare_embree3_rows(embree3, bunny):
+    r = bench.run_bench(bunny, ["bvh2.binned"], ["primary", "shadow"], repeat=1, threads=[1, 2],
+                        size=(32, 24), compare=["embree"])
+    e3 = r["peers"]["embree3"]
+    assert e3["available"] and e3["build_quality"] == "medium" and e3["driver"]
+    rows = [row for row in r["results"] if row.get("peer") == "embree3"]
+    assert [(row["mode"], row["threads"]) for row in rows] == [
+        ("single", 1), ("single", 2), ("packet16", 1), ("packet16", 2)]
+    for row in rows:
+        assert row["build_seconds"] > 0 and row["sah_cost"] is None
+        assert all(row["mrays"][k] > 0 for k in ("primary", "shadow"))
+        assert row["rays"] == {k: r["rays"][k] for k in ("primary", "shadow")}
+    for name in ("embree3.single", "embree3.packet16"):
+        for k, a in r["agreement"][name].items():
+            assert a["hit"] >= 0.99 and (a["t"] is None or a["t"] >= 0.99), (name, k, a)
+    for row in r["results"]:
+        if row.get("peer") is None:
+            ratios = row["ratio_to_fastest_peer"]
+            for k in ("primary", "shadow"):
+                best = r["fastest_peer"][str(row["threads"])][k]
+                assert ratios[k]["peer"] == best["peer"]
+                assert ratios[k]["ratio"] == pytest.approx(row["mrays"][k] / best["mrays"])
+    table = bench.format_tables(r)
+    assert "ratio to the fastest peer" in table and "(fastest peer)" in table
+    assert "embree3 packet16" in table and "embree3 single" in table
+
+
+def test_bench_compare_option_lists(monkeypatch, no_embree3, capsys):
+    """--compare takes a comma list or repeats; unknown peers are a usage error."""
+    seen = {}
+
+    def fake_run_bench(*args, **kwargs):
+        seen.update(kwargs)
+        raise SystemExit(0)
+
+    monkeypatch.setattr(bench, "run_bench", fake_run_bench)
+    monkeypatch.setattr(bench, "mitsuba_status", lambda: (True, "fake"))
+    assert main(["bench", *SMALL, "--compare", "mitsuba,embree", "--compare", "embree"]) == 0
+    assert seen["compare"] == ["mitsuba", "embree"] and seen["embree3_quality"] == "medium"
+    assert main(["bench", *SMALL, "--compare", "embree,optix"]) == 2
+    assert "unknown peer 'optix'" in capsys.readouterr().err
+
+
+def test_bench_without_mitsuba(monkeypatch, capsys):
+    monkeypatch.setattr(bench, "mitsuba_status", lambda: (False, "mitsuba is not importable"))
+    assert main(["bench", *SMALL, "--structures", "bvh2.median", "--kinds", "primary",
+                 "--compare", "mitsuba", "--no-progress"]) == 0
+    captured = capsys.readouterr()
+    assert "continuing without Mitsuba" in captured.err
+    assert "Mitsuba: not measured: mitsuba is not importable" in captured.out
+
+
+def test_bench_compare_mitsuba(bunny):
+    ok, why = bench.mitsuba_status()  # imports mitsuba: only here, not at collection
+    if not ok:
+        pytest.skip(why)
+    r = bench.run_bench(bunny, ["bvh2.binned"], ["primary", "shadow"], repeat=1, threads=[1],
+                        size=(24, 16), compare=["mitsuba"])
+    mi = r["peers"]["mitsuba"]
+    assert mi["available"] and mi["variant"] == "llvm_ad_rgb"
+    assert set(mi["convert_seconds"]) == {"primary", "shadow"}
+    (row,) = [row for row in r["results"] if row.get("peer") == "mitsuba"]
+    assert row["threads"] == 1 and row["build_seconds"] > 0
+    assert all(row["mrays"][k] > 0 for k in ("primary", "shadow"))
+    for k, a in r["agreement"]["mitsuba"].items():
+        assert a["hit"] >= 0.99 and (a["t"] is None or a["t"] >= 0.99), (k, a)
+    binned = r["results"][0]["ratio_to_fastest_peer"]
+    assert binned["primary"]["peer"] == "mitsuba"
+    assert "mitsuba" in bench.format_tables(r)
