@@ -141,8 +141,10 @@ def embree3_driver() -> tuple[Path | None, str]:
         if p.is_file() and os.access(p, os.X_OK):
             return p, ""
         return None, f"HITSCAN_EMBREE3_PEER={env} is not an executable file"
-    places = [Path.cwd() / EMBREE3_BUILD_PATH,
-              Path(__file__).resolve().parents[2] / EMBREE3_BUILD_PATH]
+    places = [Path.cwd() / EMBREE3_BUILD_PATH]
+    tree = Path(__file__).resolve().parents[2]  # python/hitscan/.. /..: a source checkout?
+    if (tree / "CMakeLists.txt").is_file() and (tree / "bench").is_dir():
+        places.append(tree / EMBREE3_BUILD_PATH)
     for p in dict.fromkeys(places):
         if p.is_file() and os.access(p, os.X_OK):
             return p, ""
