@@ -1,11 +1,19 @@
 # One static library for all of hitscan; the module rule is enforced by tests/python/test_layering.py.
 add_library(hitscan STATIC
   parallel/thread_pool.cpp
+  simd/cpu.cpp
   layouts/bvh2.cpp
+  layouts/bvhn.cpp
+  builders/collapse.cpp
   builders/median.cpp
   builders/binned_sah.cpp
   builders/sweep_sah.cpp
   metrics/tree_quality.cpp
+  traversal/wide.cpp
+  traversal/wide_scalar.cpp
+  traversal/wide_sse4.cpp
+  traversal/wide_avx2.cpp
+  traversal/wide_avx512.cpp
   query/mesh.cpp
   query/validate_input.cpp
   query/registry.cpp
@@ -16,6 +24,8 @@ target_include_directories(hitscan
   PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 find_package(Threads REQUIRED)
+# The SIMD kernels must give bitwise the results of the scalar tests: no fused multiply-adds.
+target_compile_options(hitscan PRIVATE -ffp-contract=off)
 target_link_libraries(hitscan PUBLIC Threads::Threads PRIVATE hitscan_warnings)
 
 # find_package(hitscan) for C++ embedders (not part of the Python wheel).

@@ -17,8 +17,9 @@ namespace hitscan {
 
 struct AccelStats {
   std::string structure;
+  std::string kernel;      // instruction set of the kernels in use; "" for single-kernel structures
   std::size_t triangles = 0;
-  std::size_t nodes = 0;   // 0 for structures without a stored tree
+  std::size_t nodes = 0;   // inner nodes plus leaves; 0 for structures without a stored tree
   std::size_t leaves = 0;
   std::size_t depth = 0;   // longest root-to-leaf path, the root counted as depth 1
   std::size_t memory_bytes = 0;  // structure plus its triangle copy, not the Mesh itself

@@ -24,6 +24,12 @@ struct BuildOptions {
   float traversal_cost = 1.0f;
   /// SAH cost of one ray/triangle test (> 0). Only its ratio to traversal_cost matters.
   float intersection_cost = 1.0f;
+  /// bvh4, bvh8: the binary BVH that is collapsed into the wide one ("bvh2.binned",
+  /// "bvh2.sweep" or "bvh2.median"); its options above apply.
+  std::string collapse_from = "bvh2.binned";
+  /// bvh4, bvh8: instruction set of the traversal kernels: "auto" (the widest this CPU runs),
+  /// "scalar", "sse4", "avx2" or "avx512". Naming one the CPU lacks is an error.
+  std::string kernel = "auto";
 
   /// Quickest build: binned SAH with 8 bins, leaves up to 8 triangles.
   static BuildOptions fast() {
@@ -38,6 +44,7 @@ struct BuildOptions {
   static BuildOptions best() {
     BuildOptions o;
     o.structure = "bvh2.sweep";
+    o.collapse_from = "bvh2.sweep";
     return o;
   }
 };

@@ -158,6 +158,50 @@ double end_point_overlap(const Bvh2& bvh, std::span<const Triangle> leaf_tris,
   return sum / total_area;
 }
 
+template <int N>
+WideQuality wide_quality(const BvhN<N>& bvh, const SahCosts& costs) {
+  WideQuality q;
+  if (bvh.nodes.empty()) return q;
+  const double root = half_area(bvh.root_box);
+  // Degenerate (flat or point) root box: every ray that reaches it enters everything.
+  const auto weight = [&](const Aabb& b) { return root > 0 ? half_area(b) / root : 1.0; };
+  double inner = 1, leaves = 0, tris = 0, lanes = 0;
+  std::size_t leaf_count = 0, depth_sum = 0;
+  std::vector<std::pair<std::uint32_t, std::size_t>> stack{{0u, 1u}};
+  while (!stack.empty()) {
+    const auto [i, d] = stack.back();
+    stack.pop_back();
+    const WideNode<N>& n = bvh.nodes[i];
+    q.shape.max_depth = std::max(q.shape.max_depth, d);
+    for (int k = 0; k < N; ++k) {
+      if (!n.used(k)) continue;
+      const double w = weight(n.box(k));
+      if (n.blocks[k] == 0) {
+        inner += w;
+        stack.push_back({n.child[k], d + 1});
+        continue;
+      }
+      std::size_t count = 0;
+      for (std::uint32_t b = n.child[k]; b < n.child[k] + n.blocks[k]; ++b)
+        for (std::uint32_t id : bvh.blocks[b].id) count += id != wide_padding_id;
+      leaves += w, tris += w * double(count), lanes += 4.0 * n.blocks[k];
+      ++leaf_count, depth_sum += d + 1;
+      q.shape.max_depth = std::max(q.shape.max_depth, d + 1);
+      if (q.shape.leaf_size_histogram.size() <= count) q.shape.leaf_size_histogram.resize(count + 1);
+      ++q.shape.leaf_size_histogram[count];
+      q.block_fill += double(count);
+    }
+  }
+  q.block_fill = lanes > 0 ? q.block_fill / lanes : 0.0;
+  q.shape.average_leaf_depth = leaf_count ? double(depth_sum) / double(leaf_count) : 0.0;
+  q.sah_cost = costs.node * inner + costs.triangle * tris;
+  q.expected_node_visits = inner + leaves;
+  q.expected_triangle_tests = tris;
+  return q;
+}
+template WideQuality wide_quality<4>(const BvhN<4>&, const SahCosts&);
+template WideQuality wide_quality<8>(const BvhN<8>&, const SahCosts&);
+
 TreeShape tree_shape(const Bvh2& bvh) {
   TreeShape shape;
   if (bvh.nodes.empty()) return shape;

@@ -10,6 +10,7 @@
 #include "builders/cost_model.hpp"
 #include "geometry/triangle.hpp"
 #include "layouts/bvh2.hpp"
+#include "layouts/bvhn.hpp"
 #include "parallel/thread_pool.hpp"
 
 namespace hitscan {
@@ -35,6 +36,18 @@ struct TreeShape {
   std::vector<std::size_t> leaf_size_histogram;  // [k] = number of leaves holding k primitives
 };
 TreeShape tree_shape(const Bvh2& bvh);
+
+/// The same figures for an N-wide BVH: one wide node visit costs C_node (all its boxes are
+/// tested at once); leaves are the slots holding triangles, entered with their slot's area.
+struct WideQuality {
+  double sah_cost = 0;
+  double expected_node_visits = 0;       // wide nodes and leaves entered per ray
+  double expected_triangle_tests = 0;    // real triangles (not padding lanes) per ray
+  double block_fill = 0;                 // real triangles / Tri4 lanes
+  TreeShape shape;
+};
+template <int N>
+WideQuality wide_quality(const BvhN<N>& bvh, const SahCosts& costs);
 
 /// Area of the part of a triangle inside a box (Sutherland-Hodgman clip against six planes).
 double clipped_area(const Triangle& tri, const Aabb& box);

@@ -1,14 +1,17 @@
 // The single list of named structures. Registering a structure here is the only step needed
 // for the tests against naive, `hitscan bench` and `hitscan stats` to pick it up.
 #include <algorithm>
+#include <limits>
 
 #include "builders/binned_sah.hpp"
+#include "builders/collapse.hpp"
 #include "builders/median.hpp"
 #include "builders/sweep_sah.hpp"
 #include "metrics/tree_quality.hpp"
 #include "query/structure.hpp"
 #include "traversal/bvh2.hpp"
 #include "traversal/naive.hpp"
+#include "traversal/wide.hpp"
 
 namespace hitscan {
 
@@ -80,15 +83,87 @@ class Bvh2Structure final : public RayByRayStructure<Bvh2Structure> {
   unsigned threads_;
 };
 
-template <typename Builder>
-StructureEntry bvh2_entry(std::string name, std::string description, Builder builder) {
-  return {std::move(name), std::move(description),
-          [builder](const Mesh& mesh, const BuildOptions& options, ThreadPool& pool) {
-            std::vector<PrimRef> refs = make_prim_refs(triangle_boxes(mesh));
-            return std::unique_ptr<Structure>(
-                new Bvh2Structure(mesh, builder(refs, options, pool), options));
-          }};
+/// The binary builders, by registry name: bvh2.* structures and the wide BVHs' collapse_from.
+using Bvh2Builder = Bvh2 (*)(std::vector<PrimRef>&, const BuildOptions&, ThreadPool&);
+struct Bvh2BuilderEntry {
+  const char* name;
+  const char* description;
+  Bvh2Builder build;
+};
+constexpr Bvh2BuilderEntry bvh2_builders[] = {
+    {"bvh2.median", "binary BVH, median split on the longest centroid axis",
+     [](std::vector<PrimRef>& refs, const BuildOptions& o, ThreadPool& pool) {
+       return build_median(refs, {o.max_leaf_size, o.threads}, pool);
+     }},
+    {"bvh2.sweep", "binary BVH, full-sweep SAH over every centroid split on every axis",
+     [](std::vector<PrimRef>& refs, const BuildOptions& o, ThreadPool& pool) {
+       return build_sweep_sah(refs, {o.min_leaf_size, o.max_leaf_size, sah_costs(o), o.threads},
+                              pool);
+     }},
+    {"bvh2.binned", "binary BVH, binned SAH (Wald 2007): the default",
+     [](std::vector<PrimRef>& refs, const BuildOptions& o, ThreadPool& pool) {
+       return build_binned_sah(
+           refs, {o.bin_count, o.min_leaf_size, o.max_leaf_size, sah_costs(o), o.threads}, pool);
+     }},
+};
+
+Bvh2 build_bvh2(const std::string& name, const Mesh& mesh, const BuildOptions& options,
+                ThreadPool& pool) {
+  std::vector<PrimRef> refs = make_prim_refs(triangle_boxes(mesh));
+  for (const auto& b : bvh2_builders)
+    if (name == b.name) return b.build(refs, options, pool);
+  HITSCAN_ASSERT(false);  // validate_build_options checked the name
+  return {};
 }
+
+/// bvh4/bvh8: a binary BVH collapsed to width N, traversed by the kernels of one instruction
+/// set chosen at build time (options.kernel, or the widest this CPU runs).
+template <int N>
+class WideStructure final : public Structure {
+ public:
+  WideStructure(const Mesh& mesh, const BuildOptions& options, ThreadPool& pool)
+      : costs_(sah_costs(options)) {
+    const Bvh2 binary = build_bvh2(options.collapse_from, mesh, options, pool);
+    bvh_ = collapse_to_wide<N>(binary, make_triangles(mesh));
+    if (options.kernel == "auto") isa_ = best_isa();
+    else parse_isa(options.kernel, isa_);  // validated: known and supported
+    kernels_ = &wide_kernels<N>(isa_);
+  }
+
+  void intersect(const RayBatchView& rays, std::size_t begin, std::size_t end,
+                 const HitBatchView& hits, const CounterBatchView* counters) const override {
+    kernels_->intersect(bvh_, rays, begin, end, hits, counters);
+  }
+  void occluded(const RayBatchView& rays, std::size_t begin, std::size_t end, std::uint8_t* out,
+                const CounterBatchView* counters) const override {
+    kernels_->occluded(bvh_, rays, begin, end, out, counters);
+  }
+  void fill_stats(AccelStats& s) const override {
+    const WideQuality q = wide_quality(bvh_, costs_);
+    s.kernel = isa_name(isa_);
+    // As for binary trees, nodes counts what a ray can enter: wide nodes and leaves.
+    s.leaves = bvh_.leaf_count();
+    s.nodes = bvh_.nodes.size() + s.leaves;
+    s.extra["wide_nodes"] = double(bvh_.nodes.size());
+    s.depth = q.shape.max_depth;
+    HITSCAN_ASSERT(s.depth <= wide_max_depth + 1);
+    s.average_leaf_depth = q.shape.average_leaf_depth;
+    s.leaf_size_histogram = q.shape.leaf_size_histogram;
+    s.memory_bytes = bvh_.nodes.size() * sizeof(WideNode<N>) + bvh_.blocks.size() * sizeof(Tri4);
+    s.sah_cost = q.sah_cost;
+    s.epo = std::numeric_limits<double>::quiet_NaN();  // defined here for binary trees only
+    s.predicted_nodes_per_ray = q.expected_node_visits;
+    s.predicted_triangles_per_ray = q.expected_triangle_tests;
+    s.extra["block_fill"] = q.block_fill;
+    s.extra["width"] = N;
+  }
+
+ private:
+  BvhN<N> bvh_;
+  SahCosts costs_;
+  Isa isa_ = Isa::scalar;
+  const WideKernels<N>* kernels_ = nullptr;
+};
 
 std::vector<StructureEntry> make_registry() {
   std::vector<StructureEntry> r;
@@ -96,23 +171,22 @@ std::vector<StructureEntry> make_registry() {
                [](const Mesh& mesh, const BuildOptions& options, ThreadPool&) {
                  return std::unique_ptr<Structure>(new NaiveStructure(mesh, options));
                }});
-  r.push_back(bvh2_entry(
-      "bvh2.median", "binary BVH, median split on the longest centroid axis",
-      [](std::vector<PrimRef>& refs, const BuildOptions& o, ThreadPool& pool) {
-        return build_median(refs, {o.max_leaf_size, o.threads}, pool);
-      }));
-  r.push_back(bvh2_entry(
-      "bvh2.sweep", "binary BVH, full-sweep SAH over every centroid split on every axis",
-      [](std::vector<PrimRef>& refs, const BuildOptions& o, ThreadPool& pool) {
-        return build_sweep_sah(refs, {o.min_leaf_size, o.max_leaf_size, sah_costs(o), o.threads},
-                               pool);
-      }));
-  r.push_back(bvh2_entry(
-      "bvh2.binned", "binary BVH, binned SAH (Wald 2007): the default",
-      [](std::vector<PrimRef>& refs, const BuildOptions& o, ThreadPool& pool) {
-        return build_binned_sah(
-            refs, {o.bin_count, o.min_leaf_size, o.max_leaf_size, sah_costs(o), o.threads}, pool);
-      }));
+  for (const auto& b : bvh2_builders) {
+    const std::string name = b.name;
+    r.push_back({name, b.description,
+                 [name](const Mesh& mesh, const BuildOptions& options, ThreadPool& pool) {
+                   return std::unique_ptr<Structure>(
+                       new Bvh2Structure(mesh, build_bvh2(name, mesh, options, pool), options));
+                 }});
+  }
+  r.push_back({"bvh4", "4-wide BVH collapsed from a binary one, SIMD traversal (Dammertz 2008)",
+               [](const Mesh& mesh, const BuildOptions& options, ThreadPool& pool) {
+                 return std::unique_ptr<Structure>(new WideStructure<4>(mesh, options, pool));
+               }});
+  r.push_back({"bvh8", "8-wide BVH collapsed from a binary one, SIMD traversal",
+               [](const Mesh& mesh, const BuildOptions& options, ThreadPool& pool) {
+                 return std::unique_ptr<Structure>(new WideStructure<8>(mesh, options, pool));
+               }});
   return r;
 }
 

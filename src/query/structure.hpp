@@ -11,7 +11,7 @@
 
 #include "hitscan/accel.hpp"
 #include "parallel/thread_pool.hpp"
-#include "traversal/hit_policy.hpp"
+#include "traversal/batch.hpp"
 
 namespace hitscan {
 
@@ -30,15 +30,6 @@ class Structure {
   /// Fills the expensive quality figures (EPO); called once, on the first stats() request.
   virtual void fill_quality(AccelStats& /*stats*/, ThreadPool& /*pool*/) const {}
 };
-
-inline RayQuery make_query(const RayBatchView& rays, std::size_t i) {
-  RayQuery q;
-  q.org = rays.origin(i);
-  q.dir = rays.direction(i);
-  q.tmin = rays.t_min(i);
-  q.tmax = rays.t_max(i);
-  return q;
-}
 
 /// Adapter for structures that trace one ray at a time: Derived provides
 /// `template <class Policy, class Counters> void trace(RayQuery&, Counters&) const`.
@@ -61,25 +52,8 @@ class RayByRayStructure : public Structure {
   void run(const RayBatchView& rays, std::size_t begin, std::size_t end, const HitBatchView& hits,
            std::uint8_t* out, const CounterBatchView* counters) const {
     const auto& self = static_cast<const Derived&>(*this);
-    for (std::size_t i = begin; i < end; ++i) {
-      RayQuery q = make_query(rays, i);
-      Counters c;
-      self.template trace<Policy>(q, c);
-      const bool found = q.found();
-      if constexpr (Policy::stop_at_first_hit) {
-        out[i] = found ? 1 : 0;
-      } else {
-        hits.t[i] = found ? q.hit.t : std::numeric_limits<float>::infinity();
-        hits.prim[i] = found ? static_cast<std::int32_t>(q.prim) : invalid_prim;
-        if (hits.u) hits.u[i] = found ? q.hit.u : 0.0f;
-        if (hits.v) hits.v[i] = found ? q.hit.v : 0.0f;
-      }
-      if constexpr (std::is_same_v<Counters, RayCounters>) {
-        if (counters->nodes_visited) counters->nodes_visited[i] = c.nodes;
-        if (counters->boxes_tested) counters->boxes_tested[i] = c.boxes;
-        if (counters->triangles_tested) counters->triangles_tested[i] = c.triangles;
-      }
-    }
+    trace_batch<Policy, Counters>(rays, begin, end, hits, out, counters,
+                                  [&](RayQuery& q, Counters& c) { self.template trace<Policy>(q, c); });
   }
 };
 

@@ -4,6 +4,7 @@
 #include <cstdio>
 
 #include "query/structure.hpp"
+#include "simd/cpu.hpp"
 
 namespace hitscan {
 
@@ -71,6 +72,22 @@ void validate_build_options(const BuildOptions& options, const char* where) {
   if (!known)
     fail(ErrorCode::unknown_structure, where,
          "structure = '" + options.structure + "' is not registered; expected one of: " + names);
+  if (options.collapse_from != "bvh2.binned" && options.collapse_from != "bvh2.sweep" &&
+      options.collapse_from != "bvh2.median")
+    fail(ErrorCode::invalid_option, where,
+         "collapse_from = '" + options.collapse_from +
+             "'; expected one of: bvh2.binned, bvh2.sweep, bvh2.median");
+  Isa isa = Isa::scalar;
+  if (options.kernel != "auto" && !parse_isa(options.kernel, isa))
+    fail(ErrorCode::invalid_option, where,
+         "kernel = '" + options.kernel + "'; expected one of: auto, scalar, sse4, avx2, avx512");
+  if (options.kernel != "auto" && !cpu_supports(isa)) {
+    std::string supported;
+    for (Isa i : supported_isas()) supported += std::string(", ") + isa_name(i);
+    fail(ErrorCode::invalid_option, where,
+         "kernel = '" + options.kernel + "' is not supported by this CPU; expected one of: auto" +
+             supported);
+  }
   if (options.max_leaf_size < 1 || options.max_leaf_size > 65535)
     fail(ErrorCode::invalid_option, where,
          "max_leaf_size = " + std::to_string(options.max_leaf_size) +

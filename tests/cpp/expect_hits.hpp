@@ -35,6 +35,7 @@
 #include <string>
 #include <vector>
 
+#include "hitscan/error.hpp"
 #include "geometry/triangle.hpp"
 #include "hitscan/accel.hpp"
 #include "scenes.hpp"
@@ -205,6 +206,44 @@ inline std::string structure_test_name(const ::testing::TestParamInfo<std::strin
   for (char& c : n)
     if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
   return n;
+}
+
+/// Every registered structure and, for structures with kernels per instruction set, each other
+/// kernel this CPU runs, as "bvh8@avx2" (the plain name runs the auto-chosen, widest, kernel).
+inline std::vector<std::string> structure_variants() {
+  const float v[] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+  const std::int32_t f[] = {0, 1, 2};
+  const Mesh tiny = Mesh::from_arrays(v, 3, f, 1);
+  std::vector<std::string> out;
+  for (const std::string& name : structures()) {
+    out.push_back(name);
+    BuildOptions o;
+    o.structure = name;
+    const AccelStats s = Accel::build(tiny, o).stats();
+    if (s.kernel.empty()) continue;
+    for (const char* isa : {"scalar", "sse4", "avx2", "avx512"}) {
+      if (s.kernel == isa) continue;
+      o.kernel = isa;
+      try {
+        Accel::build(tiny, o);
+        out.push_back(name + "@" + isa);
+      } catch (const Error&) {  // this CPU lacks it
+      }
+    }
+  }
+  return out;
+}
+
+/// The build options of a structure_variants() name.
+inline BuildOptions variant_options(const std::string& variant, unsigned threads = 0,
+                                    std::uint32_t max_leaf_size = 4) {
+  BuildOptions o;
+  const std::size_t at = variant.find('@');
+  o.structure = variant.substr(0, at);
+  if (at != std::string::npos) o.kernel = variant.substr(at + 1);
+  o.threads = threads;
+  o.max_leaf_size = max_leaf_size;
+  return o;
 }
 
 }  // namespace hitscan::test

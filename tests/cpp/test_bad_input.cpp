@@ -274,7 +274,7 @@ class BadRays : public testing::TestWithParam<std::string> {};
 TEST_P(BadRays, RejectedAndTheAccelStillAnswers) {
   const Scene scene = random_soup(200, 3);
   const Rays good = random_rays(scene, 16, 4);
-  const Accel accel = Accel::build(scene.mesh(), {GetParam()});
+  const Accel accel = Accel::build(scene.mesh(), variant_options(GetParam()));
   const Hits before = intersect(accel, good.view());
   const auto before_occ = occluded(accel, good.view());
 
@@ -358,7 +358,7 @@ TEST_P(BadRays, RejectedAndTheAccelStillAnswers) {
 
 TEST_P(BadRays, VisibleRejectsBadPointsAndEps) {
   const Scene scene = random_soup(100, 5);
-  const Accel accel = Accel::build(scene.mesh(), {GetParam()});
+  const Accel accel = Accel::build(scene.mesh(), variant_options(GetParam()));
   std::vector<float> p{0, 0, 0, 0.5f, 0.5f, 0.5f, 1, 1, 1}, q{1, 1, 1, 0, 0, 0, 0.2f, 0.8f, 0.1f};
   std::vector<std::uint8_t> before(3), out(3, 7);
   accel.visible(p.data(), q.data(), 3, 1e-3f, before.data());
@@ -387,7 +387,7 @@ TEST_P(BadRays, VisibleRejectsBadPointsAndEps) {
   EXPECT_EQ(out, before);
 }
 
-INSTANTIATE_TEST_SUITE_P(AllStructures, BadRays, testing::ValuesIn(structures()),
+INSTANTIATE_TEST_SUITE_P(AllStructures, BadRays, testing::ValuesIn(structure_variants()),
                          structure_test_name);
 
 }  // namespace

@@ -69,7 +69,7 @@ bool segment_meets_box(Vec3f o, Vec3f d, double t0, double t1, Vec3f lo, Vec3f h
 class Counters : public testing::TestWithParam<std::string> {
  protected:
   Accel build(const Mesh& mesh, std::uint32_t leaf = 4) const {
-    return Accel::build(mesh, {GetParam(), 0, leaf});
+    return Accel::build(mesh, variant_options(GetParam(), 0, leaf));
   }
 };
 
@@ -312,7 +312,7 @@ TEST_P(Counters, MeanWorkOfRandomLinesMatchesThePrediction) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(AllStructures, Counters, testing::ValuesIn(structures()),
+INSTANTIATE_TEST_SUITE_P(AllStructures, Counters, testing::ValuesIn(structure_variants()),
                          structure_test_name);
 
 }  // namespace

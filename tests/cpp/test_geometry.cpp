@@ -307,7 +307,7 @@ TEST_P(Watertight, ClosedMeshesHaveNoHoles) {
     const std::size_t feature_count = rays.size();
     rays.append(rays_inside(scene, 500, 21));
     for (unsigned leaf : {1u, 4u}) {
-      const Accel accel = Accel::build(scene.mesh(), {GetParam(), 0, leaf});
+      const Accel accel = Accel::build(scene.mesh(), variant_options(GetParam(), 0, leaf));
       const Hits h = intersect(accel, rays.view());
       const auto occ = occluded(accel, rays.view());
       std::size_t misses = 0;
@@ -328,7 +328,7 @@ TEST_P(Watertight, ClosedMeshesHaveNoHoles) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(AllStructures, Watertight, testing::ValuesIn(structures()),
+INSTANTIATE_TEST_SUITE_P(AllStructures, Watertight, testing::ValuesIn(structure_variants()),
                          structure_test_name);
 
 }  // namespace

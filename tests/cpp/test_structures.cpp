@@ -18,7 +18,7 @@ namespace {
 class Structures : public testing::TestWithParam<std::string> {
  protected:
   Accel build(const Mesh& mesh, std::uint32_t leaf = 4, unsigned threads = 0) const {
-    return Accel::build(mesh, {GetParam(), threads, leaf});
+    return Accel::build(mesh, variant_options(GetParam(), threads, leaf));
   }
 };
 
@@ -193,7 +193,8 @@ TEST_P(Structures, StatsNameTheStructure) {
   const Case& c = cases().front();
   const Accel accel = build(c.scene.mesh());
   const AccelStats s = accel.stats();
-  EXPECT_EQ(s.structure, GetParam());
+  EXPECT_EQ(s.structure, variant_options(GetParam()).structure);
+  if (variant_options(GetParam()).kernel != "auto") EXPECT_EQ(s.kernel, variant_options(GetParam()).kernel);
   EXPECT_EQ(s.triangles, c.scene.face_count());
   EXPECT_GT(s.memory_bytes, 0u);
   EXPECT_EQ(accel.mesh().triangle_count(), c.scene.face_count());
@@ -214,7 +215,7 @@ void check_shared_scene(const std::string& structure, const std::string& file, s
   std::size_t found = 0;
   for (std::size_t i = 0; i < expected.size(); ++i) found += expected.found(i);
   EXPECT_GT(found, rays.size() / 10) << "the ray set should mostly hit the scene";
-  const Accel accel = Accel::build(mesh, {structure, 0, 4});
+  const Accel accel = Accel::build(mesh, variant_options(structure, 0, 4));
   EXPECT_TRUE(hits_match(mesh, rays.view(), expected, intersect(accel, rays.view())));
   EXPECT_TRUE(occluded_match(rays.view(), expected, occluded(accel, rays.view())));
   const float t0 = 0.0f, t1 = 0.5f * (mesh.bounds_max().x - mesh.bounds_min().x);
@@ -247,7 +248,7 @@ TEST(SharedScenes, LoaderReadsTheManifestCounts) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(AllStructures, Structures, testing::ValuesIn(structures()),
+INSTANTIATE_TEST_SUITE_P(AllStructures, Structures, testing::ValuesIn(structure_variants()),
                          structure_test_name);
 
 }  // namespace

@@ -1,0 +1,112 @@
+#include "builders/collapse.hpp"
+
+#include <algorithm>
+#include <limits>
+
+#include "geometry/macros.hpp"
+
+namespace hitscan {
+
+namespace {
+
+template <int N>
+class Collapser {
+ public:
+  Collapser(const Bvh2& bvh, std::span<const Triangle> tris) : bvh_(bvh), tris_(tris) {}
+
+  BvhN<N> run() {
+    if (bvh_.nodes.empty()) return std::move(out_);
+    out_.root_box = bvh_.nodes[0].box;
+    out_.nodes.reserve(bvh_.nodes.size() / (N - 1) + 1);
+    out_.blocks.reserve(bvh_.prim_ids.size() / 2 + 1);
+    if (bvh_.nodes[0].is_leaf()) {  // a single leaf still gets a root node, as one child
+      out_.nodes.emplace_back(empty_node());
+      set_slot(0, 0, 0);
+    } else {
+      emit(0);
+    }
+    return std::move(out_);
+  }
+
+ private:
+  static WideNode<N> empty_node() {
+    WideNode<N> n{};
+    const float inf = std::numeric_limits<float>::infinity();
+    for (int a = 0; a < 3; ++a)
+      for (int k = 0; k < N; ++k) n.lo[a][k] = inf, n.hi[a][k] = -inf;
+    return n;
+  }
+
+  // Emits the wide node for binary inner node b and, depth first, its subtrees.
+  std::uint32_t emit(std::uint32_t b) {
+    const std::uint32_t index = static_cast<std::uint32_t>(out_.nodes.size());
+    out_.nodes.emplace_back(empty_node());
+    std::uint32_t kids[N] = {b + 1, bvh_.nodes[b].index};
+    int count = 2;
+    while (count < N) {
+      int best = -1;
+      float best_area = -1.0f;
+      for (int k = 0; k < count; ++k) {
+        const Bvh2Node& n = bvh_.nodes[kids[k]];
+        if (!n.is_leaf() && n.box.half_area() > best_area) best = k, best_area = n.box.half_area();
+      }
+      if (best < 0) break;
+      const std::uint32_t opened = kids[best];
+      kids[best] = opened + 1;
+      kids[count++] = bvh_.nodes[opened].index;
+    }
+    for (int k = 0; k < count; ++k) set_slot(index, k, kids[k]);
+    return index;
+  }
+
+  void set_slot(std::uint32_t node, int k, std::uint32_t b) {
+    const Bvh2Node& n = bvh_.nodes[b];
+    {
+      WideNode<N>& w = out_.nodes[node];
+      for (int a = 0; a < 3; ++a) w.lo[a][k] = n.box.lo[a], w.hi[a][k] = n.box.hi[a];
+    }
+    if (!n.is_leaf()) {
+      const std::uint32_t child = emit(b);  // may reallocate out_.nodes
+      out_.nodes[node].child[k] = child;
+      out_.nodes[node].blocks[k] = 0;
+      return;
+    }
+    const std::uint32_t first = static_cast<std::uint32_t>(out_.blocks.size());
+    const std::uint32_t count = (n.count + 3u) / 4u;
+    HITSCAN_ASSERT(count <= std::numeric_limits<std::uint16_t>::max());
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    for (std::uint32_t blk = 0; blk < count; ++blk) {
+      Tri4 t;
+      for (int lane = 0; lane < 4; ++lane) {
+        const std::uint32_t j = blk * 4 + std::uint32_t(lane);
+        const bool real = j < n.count;
+        const std::uint32_t id = real ? bvh_.prim_ids[n.index + j] : wide_padding_id;
+        const Vec3f v[3] = {real ? tris_[id].p0 : Vec3f{nan, nan, nan},
+                            real ? tris_[id].p1 : Vec3f{nan, nan, nan},
+                            real ? tris_[id].p2 : Vec3f{nan, nan, nan}};
+        for (int vert = 0; vert < 3; ++vert)
+          for (int a = 0; a < 3; ++a) t.p[vert][a][lane] = v[vert][a];
+        t.id[lane] = id;
+      }
+      out_.blocks.push_back(t);
+    }
+    out_.nodes[node].child[k] = first;
+    out_.nodes[node].blocks[k] = static_cast<std::uint16_t>(count);
+  }
+
+  const Bvh2& bvh_;
+  std::span<const Triangle> tris_;
+  BvhN<N> out_;
+};
+
+}  // namespace
+
+template <int N>
+BvhN<N> collapse_to_wide(const Bvh2& bvh, std::span<const Triangle> tris) {
+  return Collapser<N>(bvh, tris).run();
+}
+
+template BvhN<4> collapse_to_wide<4>(const Bvh2&, std::span<const Triangle>);
+template BvhN<8> collapse_to_wide<8>(const Bvh2&, std::span<const Triangle>);
+
+}  // namespace hitscan

@@ -1,0 +1,25 @@
+// Wide-BVH kernels for SSE4.2: 4-wide nodes in one register, 8-wide in two.
+// The target region, not a per-file -m flag, confines the instruction set to the code defined
+// here: inline functions of shared headers keep the baseline ISA wherever they are emitted.
+#include <immintrin.h>
+
+#include <cstdint>
+#include <type_traits>
+
+#include "geometry/aabb.hpp"
+#include "geometry/triangle.hpp"
+#include "layouts/bvhn.hpp"
+#include "traversal/batch.hpp"
+#include "traversal/wide.hpp"
+
+#pragma GCC push_options
+#pragma GCC target("sse4.2,popcnt")
+namespace hitscan::wide_sse4 {
+#include "simd/vec_sse4.inl"
+#include "simd/vec_sse4_pair.inl"
+#include "traversal/wide_kernel.inl"
+
+const WideKernels<4>& kernels4() { return kernels<4>; }
+const WideKernels<8>& kernels8() { return kernels<8>; }
+}  // namespace hitscan::wide_sse4
+#pragma GCC pop_options
