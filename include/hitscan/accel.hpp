@@ -92,4 +92,8 @@ class Accel {
 /// Names of every registered structure, in registry order.
 std::vector<std::string> structures();
 
+/// Instruction sets this CPU runs the SIMD kernels for, narrowest first ("scalar", "sse4",
+/// "avx2", "avx512"): the values BuildOptions::kernel accepts besides "auto".
+std::vector<std::string> kernels();
+
 }  // namespace hitscan

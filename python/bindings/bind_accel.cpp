@@ -64,13 +64,17 @@ std::optional<CounterBatchView> counter_view(std::optional<Counters>& counters, 
 
 void bind_accel(nb::module_& m) {
   m.def("structures", &structures, "Names of every registered structure.");
+  m.def("kernels", &kernels,
+        "Instruction sets this CPU runs the SIMD kernels for, narrowest first: the values of "
+        "kernel= besides 'auto'.");
 
   nb::class_<Accel>(m, "Accel", "A built acceleration structure over a copy of a mesh.")
       .def_static(
           "build",
           [](const Mesh& mesh, const std::string& structure, unsigned threads,
              std::uint32_t max_leaf_size, std::uint32_t min_leaf_size, std::uint32_t bin_count,
-             float traversal_cost, float intersection_cost) {
+             float traversal_cost, float intersection_cost, const std::string& collapse_from,
+             const std::string& kernel) {
             BuildOptions options;
             options.structure = structure;
             options.threads = threads;
@@ -79,13 +83,15 @@ void bind_accel(nb::module_& m) {
             options.bin_count = bin_count;
             options.traversal_cost = traversal_cost;
             options.intersection_cost = intersection_cost;
+            options.collapse_from = collapse_from;
+            options.kernel = kernel;
             Mesh copy = mesh;
             nb::gil_scoped_release release;
             return Accel::build(std::move(copy), options);
           },
           nb::arg("mesh"), nb::arg("structure"), nb::arg("threads"), nb::arg("max_leaf_size"),
           nb::arg("min_leaf_size"), nb::arg("bin_count"), nb::arg("traversal_cost"),
-          nb::arg("intersection_cost"))
+          nb::arg("intersection_cost"), nb::arg("collapse_from"), nb::arg("kernel"))
       .def(
           "intersect",
           [](const Accel& self, Rows origins, Rows directions, Floats tmin, Floats tmax,
@@ -146,6 +152,8 @@ void bind_accel(nb::module_& m) {
           d["bin_count"] = o.bin_count;
           d["traversal_cost"] = o.traversal_cost;
           d["intersection_cost"] = o.intersection_cost;
+          d["collapse_from"] = o.collapse_from;
+          d["kernel"] = o.kernel;
           presets[name] = d;
         }
         return presets;
@@ -154,6 +162,7 @@ void bind_accel(nb::module_& m) {
         const AccelStats s = self.stats();
         nb::dict d;
         d["structure"] = s.structure;
+        d["kernel"] = s.kernel.empty() ? nb::none() : nb::cast(s.kernel);
         d["triangles"] = s.triangles;
         d["nodes"] = s.nodes;
         d["leaves"] = s.leaves;

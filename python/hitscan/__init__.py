@@ -9,8 +9,8 @@
 """
 
 from ._core import HitscanError, __version__
-from .api import Hits, Mesh, Scene, TraversalCounters, build, presets, structures
+from .api import Hits, Mesh, Scene, TraversalCounters, build, kernels, presets, structures
 from .io import load
 
-__all__ = ["HitscanError", "Hits", "Mesh", "Scene", "TraversalCounters", "build", "load", "presets",
+__all__ = ["HitscanError", "Hits", "Mesh", "Scene", "TraversalCounters", "build", "kernels", "load", "presets",
            "structures", "__version__"]

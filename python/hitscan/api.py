@@ -23,6 +23,12 @@ def structures() -> list[str]:
     return list(_core.structures())
 
 
+def kernels() -> list[str]:
+    """Instruction sets this CPU runs bvh4/bvh8's SIMD kernels for, narrowest first, e.g.
+    ["scalar", "sse4", "avx2", "avx512"]: the values of build(kernel=...) besides "auto"."""
+    return list(_core.kernels())
+
+
 def _array(where: str, name: str, value: Any) -> np.ndarray:
     try:
         arr = np.asarray(value)
@@ -295,7 +301,8 @@ def _float_option(where: str, name: str, value: Any) -> float:
 def build(mesh: Any, faces: Any = None, *, structure: str | None = None,
           preset: str = "balanced", threads: int = 0, max_leaf_size: int | None = None,
           min_leaf_size: int | None = None, bin_count: int | None = None,
-          traversal_cost: float | None = None, intersection_cost: float | None = None) -> Scene:
+          traversal_cost: float | None = None, intersection_cost: float | None = None,
+          collapse_from: str | None = None, kernel: str | None = None) -> Scene:
     """Build an acceleration structure.
 
     mesh: a hitscan.Mesh, a trimesh.Trimesh, a file path, or (V, 3) vertices with faces.
@@ -308,6 +315,10 @@ def build(mesh: Any, faces: Any = None, *, structure: str | None = None,
     bin_count: bvh2.binned's bins per axis (2..4096); more bins, better splits, slower build.
     traversal_cost, intersection_cost: the SAH's cost of an inner node and of a triangle
         test (>= 0 and > 0); a higher traversal cost gives shallower trees, bigger leaves.
+    collapse_from: bvh4/bvh8's binary tree, collapsed into the wide one: "bvh2.binned"
+        (default), "bvh2.sweep" or "bvh2.median"; the options above apply to it.
+    kernel: bvh4/bvh8's SIMD instruction set: "auto" (default: the widest this CPU runs) or
+        one of hitscan.kernels().
     """
     where = "build()"
     m = as_mesh(mesh, faces, where)
@@ -329,5 +340,10 @@ def build(mesh: Any, faces: Any = None, *, structure: str | None = None,
                         ("intersection_cost", intersection_cost)):
         if value is not None:
             options[name] = _float_option(where, name, value)
+    for name, value in (("collapse_from", collapse_from), ("kernel", kernel)):
+        if value is not None:
+            if not isinstance(value, str):
+                raise HitscanError(f"{where}: {name} = {value!r}; expected a string")
+            options[name] = value
     options["threads"] = _threads(where, threads)
     return Scene(m, options)

@@ -17,10 +17,10 @@ from .api import build, presets, structures as registered_structures
 
 #: Build options that `hitscan stats` and `hitscan bench` pass on to hitscan.build().
 BUILD_OPTIONS = ("preset", "max_leaf_size", "min_leaf_size", "bin_count", "traversal_cost",
-                 "intersection_cost")
+                 "intersection_cost", "collapse_from", "kernel")
 
 #: The quality figures of Scene.stats() that bench and stats report.
-QUALITY_KEYS = ("nodes", "leaves", "depth", "average_leaf_depth", "memory_bytes",
+QUALITY_KEYS = ("kernel", "nodes", "leaves", "depth", "average_leaf_depth", "memory_bytes",
                 "bytes_per_triangle", "traversal_cost", "intersection_cost", "sah_cost", "epo",
                 "predicted_nodes_per_ray", "predicted_triangles_per_ray", "leaf_size_histogram")
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <limits>
+#include <vector>
 
 #include "geometry/macros.hpp"
 
@@ -16,10 +17,11 @@ class Collapser {
 
   BvhN<N> run() {
     if (bvh_.nodes.empty()) return std::move(out_);
+    count_subtrees();
     out_.root_box = bvh_.nodes[0].box;
     out_.nodes.reserve(bvh_.nodes.size() / (N - 1) + 1);
     out_.blocks.reserve(bvh_.prim_ids.size() / 2 + 1);
-    if (bvh_.nodes[0].is_leaf()) {  // a single leaf still gets a root node, as one child
+    if (is_leaf(0)) {  // a single leaf still gets a root node, as one child
       out_.nodes.emplace_back(empty_node());
       set_slot(0, 0, 0);
     } else {
@@ -37,6 +39,26 @@ class Collapser {
     return n;
   }
 
+  // first_[b], count_[b]: the prim_ids range of binary subtree b (each subtree owns a
+  // contiguous range, as every BVH2 builder here lays them out).
+  void count_subtrees() {
+    first_.assign(bvh_.nodes.size(), 0);
+    count_.assign(bvh_.nodes.size(), 0);
+    for (std::size_t i = bvh_.nodes.size(); i-- > 0;) {  // children follow their parent
+      const Bvh2Node& n = bvh_.nodes[i];
+      if (n.is_leaf()) {
+        first_[i] = n.index, count_[i] = n.count;
+      } else {
+        first_[i] = std::min(first_[i + 1], first_[n.index]);
+        count_[i] = count_[i + 1] + count_[n.index];
+      }
+    }
+  }
+
+  // A subtree that fits one Tri4 block becomes one leaf: four lanes cost one test however
+  // many of them hold triangles, so splitting it further only adds box tests.
+  bool is_leaf(std::uint32_t b) const { return bvh_.nodes[b].is_leaf() || count_[b] <= 4; }
+
   // Emits the wide node for binary inner node b and, depth first, its subtrees.
   std::uint32_t emit(std::uint32_t b) {
     const std::uint32_t index = static_cast<std::uint32_t>(out_.nodes.size());
@@ -48,7 +70,7 @@ class Collapser {
       float best_area = -1.0f;
       for (int k = 0; k < count; ++k) {
         const Bvh2Node& n = bvh_.nodes[kids[k]];
-        if (!n.is_leaf() && n.box.half_area() > best_area) best = k, best_area = n.box.half_area();
+        if (!is_leaf(kids[k]) && n.box.half_area() > best_area) best = k, best_area = n.box.half_area();
       }
       if (best < 0) break;
       const std::uint32_t opened = kids[best];
@@ -65,22 +87,22 @@ class Collapser {
       WideNode<N>& w = out_.nodes[node];
       for (int a = 0; a < 3; ++a) w.lo[a][k] = n.box.lo[a], w.hi[a][k] = n.box.hi[a];
     }
-    if (!n.is_leaf()) {
+    if (!is_leaf(b)) {
       const std::uint32_t child = emit(b);  // may reallocate out_.nodes
       out_.nodes[node].child[k] = child;
       out_.nodes[node].blocks[k] = 0;
       return;
     }
     const std::uint32_t first = static_cast<std::uint32_t>(out_.blocks.size());
-    const std::uint32_t count = (n.count + 3u) / 4u;
+    const std::uint32_t prims = count_[b], count = (prims + 3u) / 4u;
     HITSCAN_ASSERT(count <= std::numeric_limits<std::uint16_t>::max());
     const float nan = std::numeric_limits<float>::quiet_NaN();
     for (std::uint32_t blk = 0; blk < count; ++blk) {
       Tri4 t;
       for (int lane = 0; lane < 4; ++lane) {
         const std::uint32_t j = blk * 4 + std::uint32_t(lane);
-        const bool real = j < n.count;
-        const std::uint32_t id = real ? bvh_.prim_ids[n.index + j] : wide_padding_id;
+        const bool real = j < prims;
+        const std::uint32_t id = real ? bvh_.prim_ids[first_[b] + j] : wide_padding_id;
         const Vec3f v[3] = {real ? tris_[id].p0 : Vec3f{nan, nan, nan},
                             real ? tris_[id].p1 : Vec3f{nan, nan, nan},
                             real ? tris_[id].p2 : Vec3f{nan, nan, nan}};
@@ -96,6 +118,7 @@ class Collapser {
 
   const Bvh2& bvh_;
   std::span<const Triangle> tris_;
+  std::vector<std::uint32_t> first_, count_;
   BvhN<N> out_;
 };
 

@@ -9,6 +9,7 @@
 
 #include "geometry/vec.hpp"
 #include "query/structure.hpp"
+#include "simd/cpu.hpp"
 #include "query/validate_input.hpp"
 
 namespace hitscan {
@@ -122,6 +123,12 @@ void Accel::visible(const float* p, const float* q, std::size_t count, float eps
   const RayBatchView rays{p, directions.data(), &eps, 0, tmax.data(), 1, count};
   occluded(rays, out, options);
   for (std::size_t i = 0; i < count; ++i) out[i] = out[i] ? 0 : 1;
+}
+
+std::vector<std::string> kernels() {
+  std::vector<std::string> names;
+  for (Isa isa : supported_isas()) names.push_back(isa_name(isa));
+  return names;
 }
 
 AccelStats Accel::stats() const {

@@ -136,6 +136,9 @@ HITSCAN_INLINE void trace_wide(const BvhN<N>& bvh, const WatertightRay& wr, RayQ
     counters.node();
     if (current.blocks == 0) {
       const WideNode<N>& node = bvh.nodes[current.child];
+      // The node spans N / 2 cache lines; ask for all of them before the boxes are read.
+      for (std::size_t line = 64; line < sizeof(WideNode<N>); line += 64)
+        __builtin_prefetch(reinterpret_cast<const char*>(&node) + line);
       if constexpr (std::is_same_v<Counters, RayCounters>)
         for (int k = 0; k < N; ++k)
           if (node.used(k)) counters.box();
@@ -150,20 +153,19 @@ HITSCAN_INLINE void trace_wide(const BvhN<N>& bvh, const WatertightRay& wr, RayQ
           current = {node.child[k], node.blocks[k], ts[k]};
           continue;
         }
-        // Insertion sort of the hit children by decreasing distance.
-        Entry sorted[N];
-        int count = 0;
+        // Pushed straight onto the stack, insertion-sorted by decreasing distance, so the
+        // nearest ends on top and is popped at once (no copy of a sorted array).
+        const std::size_t base = top;
         for (;;) {
           const Entry e{node.child[k], node.blocks[k], ts[k]};
-          int j = count++;
-          for (; j > 0 && sorted[j - 1].t_near < e.t_near; --j) sorted[j] = sorted[j - 1];
-          sorted[j] = e;
+          std::size_t j = top++;
+          for (; j > base && stack[j - 1].t_near < e.t_near; --j) stack[j] = stack[j - 1];
+          stack[j] = e;
           if (!hit) break;
           k = __builtin_ctz(hit);
           hit &= hit - 1;
         }
-        for (int j = 0; j + 1 < count; ++j) stack[top++] = sorted[j];
-        current = sorted[count - 1];
+        current = stack[--top];
         continue;
       }
     } else {
