@@ -13,7 +13,8 @@ namespace {
 template <int N>
 class Collapser {
  public:
-  Collapser(const Bvh2& bvh, std::span<const Triangle> tris) : bvh_(bvh), tris_(tris) {}
+  Collapser(const Bvh2& bvh, std::span<const Triangle> tris, std::uint32_t max_leaf_size)
+      : bvh_(bvh), tris_(tris), merge_limit_(std::min(4u, max_leaf_size)) {}
 
   BvhN<N> run() {
     if (bvh_.nodes.empty()) return std::move(out_);
@@ -55,9 +56,12 @@ class Collapser {
     }
   }
 
-  // A subtree that fits one Tri4 block becomes one leaf: four lanes cost one test however
-  // many of them hold triangles, so splitting it further only adds box tests.
-  bool is_leaf(std::uint32_t b) const { return bvh_.nodes[b].is_leaf() || count_[b] <= 4; }
+  // A subtree that fits one Tri4 block becomes one leaf (unless max_leaf_size forbids): four
+  // lanes cost one test however many of them hold triangles, so splitting it further only
+  // adds box tests.
+  bool is_leaf(std::uint32_t b) const {
+    return bvh_.nodes[b].is_leaf() || count_[b] <= merge_limit_;
+  }
 
   // Emits the wide node for binary inner node b and, depth first, its subtrees.
   std::uint32_t emit(std::uint32_t b) {
@@ -118,6 +122,7 @@ class Collapser {
 
   const Bvh2& bvh_;
   std::span<const Triangle> tris_;
+  std::uint32_t merge_limit_;
   std::vector<std::uint32_t> first_, count_;
   BvhN<N> out_;
 };
@@ -125,11 +130,12 @@ class Collapser {
 }  // namespace
 
 template <int N>
-BvhN<N> collapse_to_wide(const Bvh2& bvh, std::span<const Triangle> tris) {
-  return Collapser<N>(bvh, tris).run();
+BvhN<N> collapse_to_wide(const Bvh2& bvh, std::span<const Triangle> tris,
+                         std::uint32_t max_leaf_size) {
+  return Collapser<N>(bvh, tris, max_leaf_size).run();
 }
 
-template BvhN<4> collapse_to_wide<4>(const Bvh2&, std::span<const Triangle>);
-template BvhN<8> collapse_to_wide<8>(const Bvh2&, std::span<const Triangle>);
+template BvhN<4> collapse_to_wide<4>(const Bvh2&, std::span<const Triangle>, std::uint32_t);
+template BvhN<8> collapse_to_wide<8>(const Bvh2&, std::span<const Triangle>, std::uint32_t);
 
 }  // namespace hitscan

@@ -124,7 +124,7 @@ class WideStructure final : public Structure {
   WideStructure(const Mesh& mesh, const BuildOptions& options, ThreadPool& pool)
       : costs_(sah_costs(options)) {
     const Bvh2 binary = build_bvh2(options.collapse_from, mesh, options, pool);
-    bvh_ = collapse_to_wide<N>(binary, make_triangles(mesh));
+    bvh_ = collapse_to_wide<N>(binary, make_triangles(mesh), options.max_leaf_size);
     if (options.kernel == "auto") isa_ = best_isa();
     else parse_isa(options.kernel, isa_);  // validated: known and supported
     kernels_ = &wide_kernels<N>(isa_);
