@@ -29,7 +29,7 @@ struct AccelStats {
   // of one ray/triangle test, with the build's traversal and intersection costs.
   double traversal_cost = 1, intersection_cost = 1;  // the constants used below
   double sah_cost = 0;  // expected cost of a ray through the root box (MacDonald-Booth)
-  double epo = 0;       // end-point overlap (Aila, Karras and Laine 2013)
+  double epo = 0;       // end-point overlap (Aila, Karras and Laine 2013); NaN where undefined
   /// SAH predictions per ray that crosses the root box, ignoring early termination:
   double predicted_nodes_per_ray = 0;      // sum of node areas / root area (leaves included)
   double predicted_triangles_per_ray = 0;  // sum of leaf area * count / root area

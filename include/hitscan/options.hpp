@@ -30,6 +30,10 @@ struct BuildOptions {
   /// bvh4, bvh8: instruction set of the traversal kernels: "auto" (the widest this CPU runs),
   /// "scalar", "sse4", "avx2" or "avx512". Naming one the CPU lacks is an error.
   std::string kernel = "auto";
+  /// bvh4, bvh8: trace each group of 16 consecutive rays that share their direction signs
+  /// and dominant axis (camera rays in scanline or tile order, shadow rays towards one
+  /// light) as a packet; false traces every ray alone. The hits are the same either way.
+  bool packets = true;
 
   /// Quickest build: binned SAH with 8 bins, leaves up to 8 triangles.
   static BuildOptions fast() {

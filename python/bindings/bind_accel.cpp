@@ -1,5 +1,6 @@
 // Accel: build, and the batch queries writing into caller-allocated numpy arrays. The GIL is
 // released while tracing, so several Python threads can query one scene at once.
+#include <cmath>
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/map.h>
@@ -74,7 +75,7 @@ void bind_accel(nb::module_& m) {
           [](const Mesh& mesh, const std::string& structure, unsigned threads,
              std::uint32_t max_leaf_size, std::uint32_t min_leaf_size, std::uint32_t bin_count,
              float traversal_cost, float intersection_cost, const std::string& collapse_from,
-             const std::string& kernel) {
+             const std::string& kernel, bool packets) {
             BuildOptions options;
             options.structure = structure;
             options.threads = threads;
@@ -85,13 +86,15 @@ void bind_accel(nb::module_& m) {
             options.intersection_cost = intersection_cost;
             options.collapse_from = collapse_from;
             options.kernel = kernel;
+            options.packets = packets;
             Mesh copy = mesh;
             nb::gil_scoped_release release;
             return Accel::build(std::move(copy), options);
           },
           nb::arg("mesh"), nb::arg("structure"), nb::arg("threads"), nb::arg("max_leaf_size"),
           nb::arg("min_leaf_size"), nb::arg("bin_count"), nb::arg("traversal_cost"),
-          nb::arg("intersection_cost"), nb::arg("collapse_from"), nb::arg("kernel"))
+          nb::arg("intersection_cost"), nb::arg("collapse_from"), nb::arg("kernel"),
+          nb::arg("packets"))
       .def(
           "intersect",
           [](const Accel& self, Rows origins, Rows directions, Floats tmin, Floats tmax,
@@ -154,6 +157,7 @@ void bind_accel(nb::module_& m) {
           d["intersection_cost"] = o.intersection_cost;
           d["collapse_from"] = o.collapse_from;
           d["kernel"] = o.kernel;
+          d["packets"] = o.packets;
           presets[name] = d;
         }
         return presets;
@@ -173,7 +177,7 @@ void bind_accel(nb::module_& m) {
         d["traversal_cost"] = s.traversal_cost;
         d["intersection_cost"] = s.intersection_cost;
         d["sah_cost"] = s.sah_cost;
-        d["epo"] = s.epo;
+        d["epo"] = std::isnan(s.epo) ? nb::none() : nb::cast(s.epo);  // NaN: not defined for it
         d["predicted_nodes_per_ray"] = s.predicted_nodes_per_ray;
         d["predicted_triangles_per_ray"] = s.predicted_triangles_per_ray;
         d["average_leaf_depth"] = s.average_leaf_depth;

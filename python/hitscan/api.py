@@ -302,7 +302,8 @@ def build(mesh: Any, faces: Any = None, *, structure: str | None = None,
           preset: str = "balanced", threads: int = 0, max_leaf_size: int | None = None,
           min_leaf_size: int | None = None, bin_count: int | None = None,
           traversal_cost: float | None = None, intersection_cost: float | None = None,
-          collapse_from: str | None = None, kernel: str | None = None) -> Scene:
+          collapse_from: str | None = None, kernel: str | None = None,
+          packets: bool | None = None) -> Scene:
     """Build an acceleration structure.
 
     mesh: a hitscan.Mesh, a trimesh.Trimesh, a file path, or (V, 3) vertices with faces.
@@ -319,6 +320,9 @@ def build(mesh: Any, faces: Any = None, *, structure: str | None = None,
         (default), "bvh2.sweep" or "bvh2.median"; the options above apply to it.
     kernel: bvh4/bvh8's SIMD instruction set: "auto" (default: the widest this CPU runs) or
         one of hitscan.kernels().
+    packets: bvh4/bvh8 trace each group of 16 consecutive rays sharing their direction signs
+        and dominant axis as a packet (default True; camera rays in scanline or tile order
+        and shadow rays towards one light gain); the hits are the same either way.
     """
     where = "build()"
     m = as_mesh(mesh, faces, where)
@@ -345,5 +349,9 @@ def build(mesh: Any, faces: Any = None, *, structure: str | None = None,
             if not isinstance(value, str):
                 raise HitscanError(f"{where}: {name} = {value!r}; expected a string")
             options[name] = value
+    if packets is not None:
+        if not isinstance(packets, (bool, np.bool_)):
+            raise HitscanError(f"{where}: packets = {packets!r}; expected True or False")
+        options["packets"] = bool(packets)
     options["threads"] = _threads(where, threads)
     return Scene(m, options)

@@ -17,7 +17,7 @@ from .api import build, presets, structures as registered_structures
 
 #: Build options that `hitscan stats` and `hitscan bench` pass on to hitscan.build().
 BUILD_OPTIONS = ("preset", "max_leaf_size", "min_leaf_size", "bin_count", "traversal_cost",
-                 "intersection_cost", "collapse_from", "kernel")
+                 "intersection_cost", "collapse_from", "kernel", "packets")
 
 #: The quality figures of Scene.stats() that bench and stats report.
 QUALITY_KEYS = ("kernel", "nodes", "leaves", "depth", "average_leaf_depth", "memory_bytes",

@@ -122,7 +122,7 @@ template <int N>
 class WideStructure final : public Structure {
  public:
   WideStructure(const Mesh& mesh, const BuildOptions& options, ThreadPool& pool)
-      : costs_(sah_costs(options)) {
+      : costs_(sah_costs(options)), packets_(options.packets) {
     const Bvh2 binary = build_bvh2(options.collapse_from, mesh, options, pool);
     bvh_ = collapse_to_wide<N>(binary, make_triangles(mesh), options.max_leaf_size);
     if (options.kernel == "auto") isa_ = best_isa();
@@ -132,11 +132,13 @@ class WideStructure final : public Structure {
 
   void intersect(const RayBatchView& rays, std::size_t begin, std::size_t end,
                  const HitBatchView& hits, const CounterBatchView* counters) const override {
-    kernels_->intersect(bvh_, rays, begin, end, hits, counters);
+    (packets_ ? kernels_->intersect_packets : kernels_->intersect)(bvh_, rays, begin, end, hits,
+                                                                   counters);
   }
   void occluded(const RayBatchView& rays, std::size_t begin, std::size_t end, std::uint8_t* out,
                 const CounterBatchView* counters) const override {
-    kernels_->occluded(bvh_, rays, begin, end, out, counters);
+    (packets_ ? kernels_->occluded_packets : kernels_->occluded)(bvh_, rays, begin, end, out,
+                                                                 counters);
   }
   void fill_stats(AccelStats& s) const override {
     const WideQuality q = wide_quality(bvh_, costs_);
@@ -156,11 +158,13 @@ class WideStructure final : public Structure {
     s.predicted_triangles_per_ray = q.expected_triangle_tests;
     s.extra["block_fill"] = q.block_fill;
     s.extra["width"] = N;
+    s.extra["packets"] = packets_ ? 1.0 : 0.0;
   }
 
  private:
   BvhN<N> bvh_;
   SahCosts costs_;
+  bool packets_;
   Isa isa_ = Isa::scalar;
   const WideKernels<N>* kernels_ = nullptr;
 };

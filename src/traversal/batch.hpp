@@ -21,6 +21,27 @@ HITSCAN_INLINE RayQuery ray_query(const RayBatchView& rays, std::size_t i) {
   return q;
 }
 
+/// Writes ray i's answer: its hit (ClosestHit) or occlusion flag (AnyHit), and its counters.
+template <typename Policy, typename Counters>
+HITSCAN_INLINE void store_result(std::size_t i, const RayQuery& q, const Counters& c,
+                                 const HitBatchView& hits, std::uint8_t* out,
+                                 const CounterBatchView* counters) {
+  const bool found = q.found();
+  if constexpr (Policy::stop_at_first_hit) {
+    out[i] = found ? 1 : 0;
+  } else {
+    hits.t[i] = found ? q.hit.t : std::numeric_limits<float>::infinity();
+    hits.prim[i] = found ? static_cast<std::int32_t>(q.prim) : invalid_prim;
+    if (hits.u) hits.u[i] = found ? q.hit.u : 0.0f;
+    if (hits.v) hits.v[i] = found ? q.hit.v : 0.0f;
+  }
+  if constexpr (std::is_same_v<Counters, RayCounters>) {
+    if (counters->nodes_visited) counters->nodes_visited[i] = c.nodes;
+    if (counters->boxes_tested) counters->boxes_tested[i] = c.boxes;
+    if (counters->triangles_tested) counters->triangles_tested[i] = c.triangles;
+  }
+}
+
 /// Runs trace(RayQuery&, Counters&) on rays [begin, end). ClosestHit writes hits, AnyHit out.
 template <typename Policy, typename Counters, typename Trace>
 HITSCAN_INLINE void trace_batch(const RayBatchView& rays, std::size_t begin, std::size_t end,
@@ -30,20 +51,7 @@ HITSCAN_INLINE void trace_batch(const RayBatchView& rays, std::size_t begin, std
     RayQuery q = ray_query(rays, i);
     Counters c;
     trace(q, c);
-    const bool found = q.found();
-    if constexpr (Policy::stop_at_first_hit) {
-      out[i] = found ? 1 : 0;
-    } else {
-      hits.t[i] = found ? q.hit.t : std::numeric_limits<float>::infinity();
-      hits.prim[i] = found ? static_cast<std::int32_t>(q.prim) : invalid_prim;
-      if (hits.u) hits.u[i] = found ? q.hit.u : 0.0f;
-      if (hits.v) hits.v[i] = found ? q.hit.v : 0.0f;
-    }
-    if constexpr (std::is_same_v<Counters, RayCounters>) {
-      if (counters->nodes_visited) counters->nodes_visited[i] = c.nodes;
-      if (counters->boxes_tested) counters->boxes_tested[i] = c.boxes;
-      if (counters->triangles_tested) counters->triangles_tested[i] = c.triangles;
-    }
+    store_result<Policy>(i, q, c, hits, out, counters);
   }
 }
 

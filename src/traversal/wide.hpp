@@ -21,6 +21,9 @@ struct WideKernels {
   /// Any hit for rays [begin, end): out[i] = 1 when blocked.
   void (*occluded)(const BvhN<N>& bvh, const RayBatchView& rays, std::size_t begin,
                    std::size_t end, std::uint8_t* out, const CounterBatchView* counters);
+  /// The same, tracing each coherent group of 16 consecutive rays as a packet.
+  decltype(intersect) intersect_packets;
+  decltype(occluded) occluded_packets;
 };
 
 /// The kernels of width N for isa; the caller checks cpu_supports(isa) first.

@@ -112,26 +112,24 @@ HITSCAN_INLINE bool intersect_block(const Tri4& b, const WideTriangleRay& r,
   return false;
 }
 
-/// Front to back: all children's boxes are tested at once; the hit ones are sorted by entry
-/// distance, the nearest visited next and the others pushed farthest first, each with its
-/// entry distance so that it is skipped when popped behind the closest hit found meanwhile.
+/// A node or leaf still to visit, with the distance at which the ray enters its box.
+struct WideEntry {
+  std::uint32_t child;
+  std::uint32_t blocks;  // 0: inner node (child is a node index); else a leaf's Tri4 blocks
+  float t_near;
+};
+
+/// Front to back from `current`: all children's boxes are tested at once; the hit ones are
+/// sorted by entry distance, the nearest visited next and the others pushed farthest first,
+/// each with its entry distance so that it is skipped when popped behind the closest hit
+/// found meanwhile.
 template <typename Policy, int KZ, int N, typename Counters>
-HITSCAN_INLINE void trace_wide(const BvhN<N>& bvh, const WatertightRay& wr, RayQuery& q,
-                               Counters& counters) {
-  // The root box first, in scalar: rays that miss the scene cost one box test.
-  float t_root;
-  counters.box();
-  if (!intersect_box(BoxRay::make(q.org, q.dir), bvh.root_box, q.tmin, q.tmax, t_root)) return;
-  const WideBoxRay<N> br = WideBoxRay<N>::make(q.org, q.dir);
-  const WideTriangleRay tr = WideTriangleRay::make(wr);
-  struct Entry {
-    std::uint32_t child;
-    std::uint32_t blocks;  // 0: inner node
-    float t_near;
-  };
+HITSCAN_INLINE void trace_wide_from(const BvhN<N>& bvh, const WatertightRay& wr,
+                                    const WideBoxRay<N>& br, const WideTriangleRay& tr,
+                                    RayQuery& q, Counters& counters, WideEntry current) {
+  using Entry = WideEntry;
   Entry stack[wide_max_depth * (N - 1) + 1];
   std::size_t top = 0;
-  Entry current{0, 0, t_root};
   for (;;) {
     counters.node();
     if (current.blocks == 0) {
@@ -180,6 +178,17 @@ HITSCAN_INLINE void trace_wide(const BvhN<N>& bvh, const WatertightRay& wr, RayQ
   }
 }
 
+template <typename Policy, int KZ, int N, typename Counters>
+HITSCAN_INLINE void trace_wide(const BvhN<N>& bvh, const WatertightRay& wr, RayQuery& q,
+                               Counters& counters) {
+  // The root box first, in scalar: rays that miss the scene cost one box test.
+  float t_root;
+  counters.box();
+  if (!intersect_box(BoxRay::make(q.org, q.dir), bvh.root_box, q.tmin, q.tmax, t_root)) return;
+  trace_wide_from<Policy, KZ>(bvh, wr, WideBoxRay<N>::make(q.org, q.dir),
+                              WideTriangleRay::make(wr), q, counters, WideEntry{0, 0, t_root});
+}
+
 template <typename Policy, int N, typename Counters>
 void trace_wide_batch(const BvhN<N>& bvh, const RayBatchView& rays, std::size_t begin,
                       std::size_t end, const HitBatchView& hits, std::uint8_t* out,
@@ -213,5 +222,3 @@ void occluded_wide(const BvhN<N>& bvh, const RayBatchView& rays, std::size_t beg
   else trace_wide_batch<AnyHit, N, NoCounters>(bvh, rays, begin, end, {}, out, nullptr);
 }
 
-template <int N>
-inline constexpr WideKernels<N> kernels{&intersect_wide<N>, &occluded_wide<N>};

@@ -1,9 +1,10 @@
 // Wide-BVH kernels for the reference: plain C++ loops, whatever the compiler makes of them.
-// The target region, not a per-file -m flag, confines the instruction set to the code defined
-// here: inline functions of shared headers keep the baseline ISA wherever they are emitted.
+// Compiled for the baseline instruction set, like the rest of the library.
 #include <immintrin.h>
 
+#include <cmath>
 #include <cstdint>
+#include <utility>
 #include <type_traits>
 
 #include "geometry/aabb.hpp"
@@ -15,6 +16,7 @@
 namespace hitscan::wide_scalar {
 #include "simd/vec_scalar.inl"
 #include "traversal/wide_kernel.inl"
+#include "traversal/wide_packet.inl"
 
 const WideKernels<4>& kernels4() { return kernels<4>; }
 const WideKernels<8>& kernels8() { return kernels<8>; }

@@ -3,7 +3,9 @@
 // here: inline functions of shared headers keep the baseline ISA wherever they are emitted.
 #include <immintrin.h>
 
+#include <cmath>
 #include <cstdint>
+#include <utility>
 #include <type_traits>
 
 #include "geometry/aabb.hpp"
@@ -17,7 +19,9 @@
 namespace hitscan::wide_sse4 {
 #include "simd/vec_sse4.inl"
 #include "simd/vec_sse4_pair.inl"
+#include "simd/vec_pair16.inl"
 #include "traversal/wide_kernel.inl"
+#include "traversal/wide_packet.inl"
 
 const WideKernels<4>& kernels4() { return kernels<4>; }
 const WideKernels<8>& kernels8() { return kernels<8>; }

@@ -194,7 +194,9 @@ TEST_P(Structures, StatsNameTheStructure) {
   const Accel accel = build(c.scene.mesh());
   const AccelStats s = accel.stats();
   EXPECT_EQ(s.structure, variant_options(GetParam()).structure);
-  if (variant_options(GetParam()).kernel != "auto") EXPECT_EQ(s.kernel, variant_options(GetParam()).kernel);
+  if (variant_options(GetParam()).kernel != "auto") {
+    EXPECT_EQ(s.kernel, variant_options(GetParam()).kernel);
+  }
   EXPECT_EQ(s.triangles, c.scene.face_count());
   EXPECT_GT(s.memory_bytes, 0u);
   EXPECT_EQ(accel.mesh().triangle_count(), c.scene.face_count());

@@ -1,0 +1,242 @@
+// Packets of 16 coherent rays through a wide BVH (after Wald, Boulos and Shirley 2007, with
+// the single-ray fallback of Benthin et al. 2012), written over Vec<16> and compiled per
+// instruction set like wide_kernel.inl, which must be included first.
+//
+// A packet's rays share their direction signs and dominant axis, so they share the near and
+// far planes of every box and the permutation of the watertight test. Each node is fetched
+// once for the whole packet; each child box is tested against all 16 rays at once, and
+// visited with the mask of the rays that enter it (rays whose closest hit lies before a
+// child's entry are dropped when it is popped). When fewer than packet_min_active rays of
+// a packet remain in a subtree, they finish it one at a time with the single-ray kernel.
+// Every per-ray operation is that of the scalar tests, so the hits are bitwise those of
+// naive (and of the single-ray kernel).
+
+inline constexpr int packet_size = 16;
+inline constexpr int packet_min_active = 4;
+
+template <typename Counters>
+HITSCAN_INLINE void count_lanes(Counters* counters, unsigned mask, void (Counters::*what)()) {
+  if constexpr (std::is_same_v<Counters, RayCounters>)
+    for (; mask; mask &= mask - 1) (counters[__builtin_ctz(mask)].*what)();
+}
+
+/// True when the 16 rays can travel as a packet: same direction signs, same dominant axis.
+HITSCAN_INLINE bool coherent(const RayQuery* q, const WatertightRay* wr) {
+  for (int l = 1; l < packet_size; ++l)
+    if (wr[l].kz != wr[0].kz || std::signbit(q[l].dir.x) != std::signbit(q[0].dir.x) ||
+        std::signbit(q[l].dir.y) != std::signbit(q[0].dir.y) ||
+        std::signbit(q[l].dir.z) != std::signbit(q[0].dir.z))
+      return false;
+  return true;
+}
+
+struct alignas(64) PacketEntry {
+  float t_near[packet_size];  // per ray: entry distance into the box
+  std::uint32_t child, blocks, mask;
+};
+
+template <typename Policy, int KZ, int N, typename Counters>
+HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, RayQuery* q, const WatertightRay* wr,
+                                 Counters* counters) {
+  using V = Vec<packet_size>;
+  constexpr int KX = (KZ + 1) % 3, KY = (KZ + 2) % 3;
+  alignas(64) float org[3][packet_size], inv[3][packet_size], tmin[packet_size],
+      tmax[packet_size], sx[packet_size], sy[packet_size], sz[packet_size];
+  for (int l = 0; l < packet_size; ++l) {
+    const BoxRay br = BoxRay::make(q[l].org, q[l].dir);
+    for (int a = 0; a < 3; ++a) org[a][l] = br.org[a], inv[a][l] = br.inv_dir[a];
+    tmin[l] = q[l].tmin, tmax[l] = q[l].tmax;
+    sx[l] = wr[l].sx, sy[l] = wr[l].sy, sz[l] = wr[l].sz;
+  }
+  const V o[3] = {V::load(org[0]), V::load(org[1]), V::load(org[2])};
+  const V id[3] = {V::load(inv[0]), V::load(inv[1]), V::load(inv[2])};
+  const V vtmin = V::load(tmin), vsx = V::load(sx), vsy = V::load(sy), vsz = V::load(sz);
+  const V scale = V::set1(robust_far_scale), zero = V::set1(0.0f);
+  const BoxRay signs = BoxRay::make(q[0].org, q[0].dir);
+  const bool negative[3] = {signs.negative[0], signs.negative[1], signs.negative[2]};
+
+  // Slab test of one box (given by its planes) against the rays of mask.
+  const auto intersect_planes = [&](const float* lo, const float* hi, unsigned mask, V& t_near) {
+    V t0 = vtmin, t1 = V::load(tmax);
+    for (int a = 0; a < 3; ++a) {
+      const float near_plane = negative[a] ? hi[a] : lo[a], far_plane = negative[a] ? lo[a] : hi[a];
+      t0 = max_of((V::set1(near_plane) - o[a]) * id[a], t0);
+      t1 = min_of((V::set1(far_plane) - o[a]) * id[a] * scale, t1);
+    }
+    t_near = t0;
+    return mask_le(t0, t1) & mask;
+  };
+
+  PacketEntry stack[wide_max_depth * (N - 1) + 1];
+  std::size_t top = 0;
+  {
+    const float lo[3] = {bvh.root_box.lo.x, bvh.root_box.lo.y, bvh.root_box.lo.z};
+    const float hi[3] = {bvh.root_box.hi.x, bvh.root_box.hi.y, bvh.root_box.hi.z};
+    count_lanes(counters, 0xffffu, &Counters::box);
+    V t_root;
+    const unsigned mask = intersect_planes(lo, hi, 0xffffu, t_root);
+    if (!mask) return;
+    t_root.store(stack[0].t_near);
+    stack[0].child = 0, stack[0].blocks = 0, stack[0].mask = mask;
+    top = 1;
+  }
+  unsigned alive = 0xffffu;  // AnyHit: rays not yet blocked
+  while (top > 0) {
+    --top;
+    // Copied: pushing the children reuses this slot.
+    const std::uint32_t child = stack[top].child, blocks = stack[top].blocks;
+    unsigned active = stack[top].mask & alive & mask_le(V::load(stack[top].t_near), V::load(tmax));
+    if (!active) continue;
+    if (__builtin_popcount(active) < packet_min_active) {
+      for (unsigned m = active; m; m &= m - 1) {
+        const int l = __builtin_ctz(m);
+        q[l].tmax = tmax[l];
+        trace_wide_from<Policy, KZ>(bvh, wr[l], WideBoxRay<N>::make(q[l].org, q[l].dir),
+                                    WideTriangleRay::make(wr[l]), q[l], counters[l],
+                                    WideEntry{child, blocks, stack[top].t_near[l]});
+        tmax[l] = q[l].tmax;
+        if (Policy::stop_at_first_hit && q[l].found()) alive &= ~(1u << l);
+      }
+      continue;
+    }
+    count_lanes(counters, active, &Counters::node);
+    if (blocks == 0) {
+      const WideNode<N>& node = bvh.nodes[child];
+      for (std::size_t line = 64; line < sizeof(WideNode<N>); line += 64)
+        __builtin_prefetch(reinterpret_cast<const char*>(&node) + line);
+      const std::size_t base = top;
+      const int first = __builtin_ctz(active);  // children are ordered by its entry distance
+      float key[N];
+      for (int k = 0; k < N; ++k) {
+        if (!node.used(k)) continue;
+        count_lanes(counters, active, &Counters::box);
+        const float lo[3] = {node.lo[0][k], node.lo[1][k], node.lo[2][k]};
+        const float hi[3] = {node.hi[0][k], node.hi[1][k], node.hi[2][k]};
+        V t_near;
+        const unsigned mask = intersect_planes(lo, hi, active, t_near);
+        if (!mask) continue;
+        // Insert by decreasing key so that the nearest child is popped first.
+        PacketEntry& slot = stack[top];
+        t_near.store(slot.t_near);
+        const float k_near = (mask >> first) & 1u ? slot.t_near[first] : slot.t_near[__builtin_ctz(mask)];
+        slot.child = node.child[k], slot.blocks = node.blocks[k], slot.mask = mask;
+        std::size_t j = top++;
+        key[j - base] = k_near;
+        for (; j > base && key[j - 1 - base] < k_near; --j) {
+          std::swap(stack[j], stack[j - 1]);
+          std::swap(key[j - base], key[j - 1 - base]);
+        }
+      }
+      continue;
+    }
+    for (std::uint32_t b = child; b < child + blocks; ++b) {
+      const Tri4& blk = bvh.blocks[b];
+      for (int lane = 0; lane < 4 && active; ++lane) {
+        if (blk.id[lane] == wide_padding_id) continue;
+        count_lanes(counters, active, &Counters::triangle);
+        const V az = V::set1(blk.p[0][KZ][lane]) - o[KZ], bz = V::set1(blk.p[1][KZ][lane]) - o[KZ];
+        const V cz = V::set1(blk.p[2][KZ][lane]) - o[KZ];
+        const V ax = (V::set1(blk.p[0][KX][lane]) - o[KX]) - vsx * az;
+        const V ay = (V::set1(blk.p[0][KY][lane]) - o[KY]) - vsy * az;
+        const V bx = (V::set1(blk.p[1][KX][lane]) - o[KX]) - vsx * bz;
+        const V by = (V::set1(blk.p[1][KY][lane]) - o[KY]) - vsy * bz;
+        const V cx = (V::set1(blk.p[2][KX][lane]) - o[KX]) - vsx * cz;
+        const V cy = (V::set1(blk.p[2][KY][lane]) - o[KY]) - vsy * cz;
+        const V u = cx * by - cy * bx, v = ax * cy - ay * cx, w = bx * ay - by * ax;
+        const unsigned on_edge =
+            (mask_eq(u, zero) | mask_eq(v, zero) | mask_eq(w, zero)) & active;
+        const unsigned mixed_signs = (mask_lt(u, zero) | mask_lt(v, zero) | mask_lt(w, zero)) &
+                                     (mask_gt(u, zero) | mask_gt(v, zero) | mask_gt(w, zero));
+        const V det = u + v + w;
+        const V inv_det = V::set1(1.0f) / det;
+        const V t = (u * az + v * bz + w * cz) * vsz * inv_det;
+        unsigned hit = ~mixed_signs & ~mask_eq(det, zero) & mask_gt(t, vtmin) &
+                       mask_lt(t, V::load(tmax)) & ~on_edge & active;
+        if (!hit && !on_edge) continue;
+        alignas(64) float ts[packet_size], us[packet_size], vs[packet_size];
+        t.store(ts), (v * inv_det).store(us), (w * inv_det).store(vs);
+        for (unsigned m = on_edge; m; m &= m - 1) {  // decided in double by the scalar test
+          const int l = __builtin_ctz(m);
+          TriangleHit h;
+          if (intersect_triangle<KZ>(wr[l], lane_triangle(blk, lane), tmin[l], tmax[l], h)) {
+            hit |= 1u << l;
+            ts[l] = h.t, us[l] = h.u, vs[l] = h.v;
+          }
+        }
+        for (unsigned m = hit; m; m &= m - 1) {
+          const int l = __builtin_ctz(m);
+          q[l].hit = {ts[l], us[l], vs[l]};
+          q[l].prim = blk.id[lane];
+          tmax[l] = ts[l];
+        }
+        if constexpr (Policy::stop_at_first_hit) {
+          alive &= ~hit;
+          active &= ~hit;
+        }
+      }
+    }
+    if (Policy::stop_at_first_hit && !alive) break;
+  }
+  for (int l = 0; l < packet_size; ++l) q[l].tmax = tmax[l];
+}
+
+/// Rays [begin, end) in groups of 16 consecutive rays: a coherent group travels as a packet,
+/// any other ray alone. Counted runs take the same paths.
+template <typename Policy, int N, typename Counters>
+void trace_wide_batch_packets(const BvhN<N>& bvh, const RayBatchView& rays, std::size_t begin,
+                              std::size_t end, const HitBatchView& hits, std::uint8_t* out,
+                              const CounterBatchView* counters) {
+  std::size_t i = begin;
+  for (; i + packet_size <= end; i += packet_size) {
+    RayQuery q[packet_size];
+    WatertightRay wr[packet_size];
+    Counters c[packet_size];
+    for (int l = 0; l < packet_size; ++l) {
+      q[l] = ray_query(rays, i + std::size_t(l));
+      wr[l] = WatertightRay::make(q[l].org, q[l].dir);
+    }
+    if (coherent(q, wr)) {
+      switch (wr[0].kz) {
+        case 0: trace_packet<Policy, 0>(bvh, q, wr, c); break;
+        case 1: trace_packet<Policy, 1>(bvh, q, wr, c); break;
+        default: trace_packet<Policy, 2>(bvh, q, wr, c); break;
+      }
+    } else {
+      for (int l = 0; l < packet_size; ++l) {
+        switch (wr[l].kz) {
+          case 0: trace_wide<Policy, 0>(bvh, wr[l], q[l], c[l]); break;
+          case 1: trace_wide<Policy, 1>(bvh, wr[l], q[l], c[l]); break;
+          default: trace_wide<Policy, 2>(bvh, wr[l], q[l], c[l]); break;
+        }
+      }
+    }
+    for (int l = 0; l < packet_size; ++l)
+      store_result<Policy>(i + std::size_t(l), q[l], c[l], hits, out, counters);
+  }
+  trace_wide_batch<Policy, N, Counters>(bvh, rays, i, end, hits, out, counters);
+}
+
+template <int N>
+void intersect_wide_packets(const BvhN<N>& bvh, const RayBatchView& rays, std::size_t begin,
+                            std::size_t end, const HitBatchView& hits,
+                            const CounterBatchView* counters) {
+  if (bvh.nodes.empty()) return intersect_wide<N>(bvh, rays, begin, end, hits, counters);
+  if (counters)
+    trace_wide_batch_packets<ClosestHit, N, RayCounters>(bvh, rays, begin, end, hits, nullptr, counters);
+  else
+    trace_wide_batch_packets<ClosestHit, N, NoCounters>(bvh, rays, begin, end, hits, nullptr, nullptr);
+}
+
+template <int N>
+void occluded_wide_packets(const BvhN<N>& bvh, const RayBatchView& rays, std::size_t begin,
+                           std::size_t end, std::uint8_t* out, const CounterBatchView* counters) {
+  if (bvh.nodes.empty()) return occluded_wide<N>(bvh, rays, begin, end, out, counters);
+  if (counters)
+    trace_wide_batch_packets<AnyHit, N, RayCounters>(bvh, rays, begin, end, {}, out, counters);
+  else
+    trace_wide_batch_packets<AnyHit, N, NoCounters>(bvh, rays, begin, end, {}, out, nullptr);
+}
+
+template <int N>
+inline constexpr WideKernels<N> kernels{&intersect_wide<N>, &occluded_wide<N>,
+                                        &intersect_wide_packets<N>, &occluded_wide_packets<N>};
