@@ -1,0 +1,179 @@
+// Ray packets of the wide BVHs (bvh4, bvh8, every kernel this CPU runs): coherent batches
+// (camera rays in scanline and tile order, shadow rays towards one light, parallel rays,
+// rays through the vertices and edges of a closed mesh, ragged per-ray intervals) give the
+// hits of naive with packets on and off; the counters show that packets really ran on the
+// coherent rays and never on incoherent ones.
+#include <gtest/gtest.h>
+
+#include <string>
+#include <vector>
+
+#include "expect_hits.hpp"
+#include "hitscan/accel.hpp"
+#include "scenes.hpp"
+
+namespace hitscan::test {
+namespace {
+
+std::vector<std::string> packet_variants() {
+  std::vector<std::string> out;
+  for (const std::string& v : structure_variants()) {
+    const std::string s = variant_options(v).structure;
+    if (s == "bvh4" || s == "bvh8") out.push_back(v);
+  }
+  return out;
+}
+
+class Packets : public testing::TestWithParam<std::string> {
+ protected:
+  Accel build(const Mesh& mesh, bool packets, std::uint32_t leaf = 4) const {
+    BuildOptions o = variant_options(GetParam(), 0, leaf);
+    o.packets = packets;
+    return Accel::build(mesh, o);
+  }
+};
+
+/// Camera rays reordered into 4 x 4 pixel tiles (width and height multiples of 4).
+Rays tiled(const Rays& scanline, std::size_t width, std::size_t height) {
+  Rays out;
+  for (std::size_t ty = 0; ty < height; ty += 4)
+    for (std::size_t tx = 0; tx < width; tx += 4)
+      for (std::size_t y = ty; y < ty + 4; ++y)
+        for (std::size_t x = tx; x < tx + 4; ++x) {
+          const std::size_t i = y * width + x;
+          out.add(scanline.origin(i), scanline.direction(i), scanline.tmin[i], scanline.tmax[i]);
+        }
+  return out;
+}
+
+/// Segments from the camera rays' hits towards a light above the scene, t in (1e-4, 1).
+Rays shadow_rays(const Scene& scene, const Rays& camera, const Hits& hits) {
+  Vec3f lo, hi;
+  scene.bounds(lo, hi);
+  const Vec3f light = (lo + hi) * 0.5f + Vec3f{0.2f, 1.5f, 0.3f} * std::max(hi.y - lo.y, 1e-3f);
+  Rays out;
+  for (std::size_t i = 0; i < camera.size(); ++i) {
+    const Vec3f p = hits.found(i) ? camera.origin(i) + camera.direction(i) * hits.t[i]
+                                  : camera.origin(i) + camera.direction(i);
+    out.add(p, light - p, 1e-4f, 1.0f);
+  }
+  return out;
+}
+
+struct CoherentCase {
+  std::string name;
+  Scene scene;
+  std::vector<Rays> ray_sets;
+};
+
+std::vector<CoherentCase> coherent_cases() {
+  std::vector<CoherentCase> cases;
+  for (Scene scene : {random_soup(2000, 41), closed_sphere(12), with_degenerates(600, 43),
+                      tiny_grid(24, 44)}) {
+    const Rays camera = primary_rays(scene, 64, 48);
+    const Accel naive = Accel::build(scene.mesh(), {"naive"});
+    const Hits hits = intersect(naive, camera.view());
+    Rays ragged = camera;  // per-ray intervals: short, empty, open, shifted
+    for (std::size_t i = 0; i < ragged.size(); ++i) {
+      const float far = hits.found(i) ? hits.t[i] : 3.0f;
+      switch (i % 5) {
+        case 0: ragged.tmax[i] = far * 0.999f; break;
+        case 1: ragged.tmin[i] = 2.0f, ragged.tmax[i] = 1.0f; break;
+        case 2: ragged.tmin[i] = far * 0.5f; break;
+        case 3: ragged.tmax[i] = far; break;  // open: a hit exactly at tmax does not count
+        default: break;
+      }
+    }
+    Rays parallel;
+    for (int y = 0; y < 40; ++y)
+      for (int x = 0; x < 40; ++x)
+        parallel.add({-0.2f + 0.035f * float(x), -0.2f + 0.035f * float(y), -3.0f},
+                     {0.05f, 0.1f, 1.0f});
+    cases.push_back({scene.name, scene,
+                     {camera, tiled(camera, 64, 48), shadow_rays(scene, camera, hits), ragged,
+                      parallel}});
+  }
+  return cases;
+}
+
+const std::vector<CoherentCase>& cases() {
+  static const std::vector<CoherentCase> c = coherent_cases();
+  return c;
+}
+
+TEST_P(Packets, CoherentRaysMatchNaiveWithAndWithoutPackets) {
+  for (const CoherentCase& c : cases()) {
+    SCOPED_TRACE(c.name);
+    const Mesh mesh = c.scene.mesh();
+    const Accel naive = Accel::build(mesh, {"naive"});
+    for (std::uint32_t leaf : {1u, 4u, 13u}) {
+      SCOPED_TRACE("max_leaf_size " + std::to_string(leaf));
+      const Accel on = build(mesh, true, leaf), off = build(mesh, false, leaf);
+      for (std::size_t k = 0; k < c.ray_sets.size(); ++k) {
+        SCOPED_TRACE("ray set " + std::to_string(k));
+        const RayBatchView rays = c.ray_sets[k].view();
+        const Hits expected = intersect(naive, rays);
+        EXPECT_TRUE(hits_match(mesh, rays, expected, intersect(on, rays)));
+        EXPECT_TRUE(hits_match(mesh, rays, expected, intersect(off, rays)));
+        const auto blocked = occluded(naive, rays);
+        EXPECT_EQ(occluded(on, rays), blocked);
+        EXPECT_EQ(occluded(off, rays), blocked);
+      }
+    }
+  }
+}
+
+// Packets of rays aimed exactly at the vertices and edges of a closed cube: shared edges are
+// decided in double lane by lane, and no ray may slip through.
+TEST_P(Packets, RaysThroughVerticesAndEdgesOfAClosedMeshAllHit) {
+  const Scene cube = closed_cube(8);  // vertices on multiples of 0.25, exact in float
+  const Mesh mesh = cube.mesh();
+  for (const Vec3f dir : {Vec3f{0, 0, 1}, Vec3f{0.25f, 0.5f, 1.0f}, Vec3f{-0.5f, 0.25f, 1.0f}}) {
+    Rays rays;
+    for (int i = 1; i < 16; ++i)
+      for (int j = 1; j < 16; ++j) {
+        const Vec3f target{-1.0f + 0.125f * float(i), -1.0f + 0.125f * float(j), -1.0f};
+        rays.add(target - dir * 2.0f, dir);  // crosses z = -1 at t = 2 exactly
+      }
+    const Hits expected = intersect(Accel::build(mesh, {"naive"}), rays.view());
+    const Hits got = intersect(build(mesh, true), rays.view());
+    EXPECT_TRUE(hits_match(mesh, rays.view(), expected, got));
+    for (std::size_t i = 0; i < rays.size(); ++i) {
+      ASSERT_TRUE(got.found(i)) << describe_ray(rays.view(), i);
+      EXPECT_EQ(got.t[i], 2.0f) << describe_ray(rays.view(), i);
+    }
+  }
+}
+
+// The per-ray counters follow the path each ray took: with packets, a ray's nodes are visited
+// in its packet's order, so on coherent rays some counts differ from the single-ray run; on
+// incoherent rays no group of 16 shares its direction signs, so the counts are identical.
+TEST_P(Packets, PacketsRunOnCoherentRaysOnly) {
+  const CoherentCase& c = cases().front();
+  const Mesh mesh = c.scene.mesh();
+  const Accel on = build(mesh, true), off = build(mesh, false);
+  const auto counts = [](const Accel& a, const Rays& r) {
+    std::vector<std::uint32_t> nodes(r.size()), boxes(r.size()), tris(r.size());
+    Hits h(r.size());
+    a.intersect_counted(r.view(), h.view(), {nodes.data(), boxes.data(), tris.data()});
+    nodes.insert(nodes.end(), tris.begin(), tris.end());
+    return nodes;
+  };
+  EXPECT_NE(counts(on, c.ray_sets[0]), counts(off, c.ray_sets[0]))
+      << "camera rays never travelled as packets";
+  const Rays incoherent = random_rays(c.scene, 3000, 45);
+  EXPECT_EQ(counts(on, incoherent), counts(off, incoherent))
+      << "incoherent rays were grouped into packets";
+}
+
+TEST_P(Packets, StatsSayWhetherPacketsAreOn) {
+  const Mesh mesh = cases().front().scene.mesh();
+  EXPECT_EQ(build(mesh, true).stats().extra.at("packets"), 1.0);
+  EXPECT_EQ(build(mesh, false).stats().extra.at("packets"), 0.0);
+}
+
+INSTANTIATE_TEST_SUITE_P(WideStructures, Packets, testing::ValuesIn(packet_variants()),
+                         structure_test_name);
+
+}  // namespace
+}  // namespace hitscan::test
