@@ -2,6 +2,7 @@
 
     cam = default_camera(mesh.bounds, 1024, 768)
     origins, directions = cam.rays()        # (W*H, 3) float32, row-major, top row first
+    origins, directions, pixel = cam.tiled_rays(4)   # the same in 4x4 pixel tiles
 """
 
 from __future__ import annotations
@@ -73,6 +74,22 @@ class Camera:
         d = (d / np.linalg.norm(d, axis=2, keepdims=True)).reshape(-1, 3).astype(np.float32)
         o = np.tile(np.asarray(self.eye, np.float32), (len(d), 1))
         return o, d
+
+    def tiled_rays(self, tile: int = 4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """rays() reordered into tile x tile pixel blocks (row-major blocks, row-major inside;
+        clipped at the right and bottom edges), with pixel[i] the row-major index of ray i:
+        image.flat[pixel] = values puts results back. Neighbouring pixels then sit in the same
+        group of 16 rays, which the wide BVHs trace as one packet."""
+        tile = int(tile)
+        if tile < 1:
+            raise HitscanError(f"Camera.tiled_rays(): tile = {tile}; expected at least 1")
+        w, h = int(self.width), int(self.height)
+        y, x = np.divmod(np.arange(w * h), w)
+        blocks_per_row = -(-w // tile)
+        key = ((y // tile) * blocks_per_row + x // tile) * tile * tile + (y % tile) * tile + x % tile
+        pixel = np.argsort(key, kind="stable")
+        o, d = self.rays()
+        return o[pixel], d[pixel], pixel
 
 
 def scene_frame(bounds) -> tuple[np.ndarray, float]:

@@ -119,7 +119,10 @@ def test_run_bench_in_process(bunny):
     assert "cost per ray: measured vs predicted" in table
     assert r["rays_traced_with"] == hitscan.build(bunny).structure
     for row in r["results"]:
-        assert row["sah_cost"] > 0 and row["epo"] >= 0
+        assert row["sah_cost"] > 0
+        # EPO is defined for binary trees (and naive); the wide ones report None
+        binary = row["structure"] == "naive" or row["structure"].startswith("bvh2")
+        assert row["epo"] >= 0 if binary else row["epo"] is None
         assert row["traversal_cost"] == row["intersection_cost"] == 1.0
     cost = r["cost_per_ray"]
     assert list(cost) == names

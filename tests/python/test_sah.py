@@ -79,7 +79,7 @@ def test_presets_content():
     p = hitscan.presets()
     assert list(p) == ["fast", "balanced", "best"]
     keys = {"structure", "max_leaf_size", "min_leaf_size", "bin_count", "traversal_cost",
-            "intersection_cost"}
+            "intersection_cost", "collapse_from", "kernel", "packets"}
     for name, options in p.items():
         assert set(options) == keys, name
         assert options["structure"] in hitscan.structures()
@@ -157,7 +157,9 @@ def test_stats_fields(bunny_stats, bunny):
         assert s["structure"] == name and s["triangles"] == n
         assert s["bytes_per_triangle"] == pytest.approx(s["memory_bytes"] / n)
         assert s["traversal_cost"] == 1.0 and s["intersection_cost"] == 1.0
-        assert s["sah_cost"] > 0 and s["epo"] >= 0
+        assert s["sah_cost"] > 0
+        binary = name == "naive" or name.startswith("bvh2")  # EPO: binary trees only
+        assert s["epo"] >= 0 if binary else s["epo"] is None
         assert s["predicted_triangles_per_ray"] > 0
         if name == "naive":
             assert s["nodes"] == s["leaves"] == 0 and s["leaf_size_histogram"] == []
@@ -167,7 +169,13 @@ def test_stats_fields(bunny_stats, bunny):
         assert sum(hist) == s["leaves"]
         assert sum(k * c for k, c in enumerate(hist)) == n
         assert hist[0] == 0 and len(hist) <= 5  # default max_leaf_size 4
-        assert s["nodes"] == 2 * s["leaves"] - 1
+        if binary:
+            assert s["nodes"] == 2 * s["leaves"] - 1
+        else:  # wide: at most width children per wide node, at least 2 but for the root
+            width, inner = int(s["width"]), s["wide_nodes"]
+            assert s["nodes"] == inner + s["leaves"]
+            assert inner - 1 + s["leaves"] <= width * inner
+            assert inner - 1 + s["leaves"] >= 2 * inner - 1
         assert 1 <= s["average_leaf_depth"] <= s["depth"]
         assert s["predicted_nodes_per_ray"] >= 1  # the root is always entered
         # The SAH cost in terms of its parts: inner nodes at C_t, triangles at C_i.
