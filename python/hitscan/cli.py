@@ -80,6 +80,12 @@ def _positive_cost(text: str) -> float:
     return x
 
 
+def _on_off(text: str) -> bool:
+    if text not in ("on", "off"):
+        raise argparse.ArgumentTypeError(f"{text!r}; expected on or off")
+    return text == "on"
+
+
 def _add_build_options(p) -> None:
     """The build options of hitscan.build(), for every structure a command builds."""
     from .api import presets
@@ -98,6 +104,14 @@ def _add_build_options(p) -> None:
                    help="SAH cost of an inner node, in triangle tests (>= 0)")
     g.add_argument("--intersection-cost", type=_positive_cost, default=None, metavar="C",
                    help="SAH cost of a triangle test (> 0)")
+    g.add_argument("--collapse-from", default=None, metavar="NAME",
+                   help="bvh4/bvh8: the binary tree collapsed (bvh2.binned, bvh2.sweep, "
+                        "bvh2.median)")
+    g.add_argument("--kernel", default=None, metavar="ISA",
+                   help="bvh4/bvh8: SIMD kernels, auto (default) or one of "
+                        "hitscan.kernels() (scalar, sse4, avx2, avx512)")
+    g.add_argument("--packets", default=None, type=_on_off, metavar="on|off",
+                   help="bvh4/bvh8: trace coherent groups of 16 rays as packets (default on)")
 
 
 def _build_options(command: str, args) -> dict:

@@ -219,3 +219,31 @@ def test_stats_subprocess(tmp_path):
     assert p.returncode == 0, p.stderr
     assert "SAH cost" in p.stdout
     assert json.loads((tmp_path / "s.json").read_text())["structures"][0]["epo"] > 0
+
+
+def test_wide_tree_options(tmp_path, capsys):
+    out = tmp_path / "w.json"
+    kernel = hitscan.kernels()[0]
+    assert main(["stats", "bunny", "--structures", "bvh8,bvh4", "--kernel", kernel,
+                 "--packets", "off", "--collapse-from", "bvh2.median", "--threads", "1",
+                 "--json", str(out)]) == 0
+    r = json.loads(out.read_text())
+    assert r["build_options"] == {"kernel": kernel, "packets": False,
+                                  "collapse_from": "bvh2.median"}
+    for row in r["structures"]:
+        assert row["kernel"] == kernel and row["options"]["packets"] is False
+    capsys.readouterr()
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--kernel", "avx3"], ["kernel = 'avx3'"]),
+    (["--packets", "maybe"], ["--packets", "on or off"]),
+    (["--collapse-from", "octree"], ["collapse_from = 'octree'"]),
+])
+def test_wide_tree_option_errors(tmp_path, args, words):
+    r = run(["stats", "bunny", "--structures", "bvh8", *args], tmp_path)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    if "--packets" not in args:  # argparse's own errors come with the usage line
+        assert_one_line_error(r.stderr)
+    for w in words:
+        assert w in r.stderr
