@@ -8,8 +8,9 @@
 namespace hitscan {
 
 struct BuildOptions {
-  /// Registered structure name; see hitscan::structures().
-  std::string structure = "bvh2.binned";
+  /// Registered structure name; see hitscan::structures(). The default, bvh8, is the fastest
+  /// to trace on every ray kind measured (docs/results/).
+  std::string structure = "bvh8";
   /// Worker threads for the build; 0 = all usable cores.
   unsigned threads = 0;
   /// Max triangles per BVH leaf (1..65535). Median: nodes this small become leaves. SAH
@@ -35,19 +36,18 @@ struct BuildOptions {
   /// light) as a packet; false traces every ray alone. The hits are the same either way.
   bool packets = true;
 
-  /// Quickest build: binned SAH with 8 bins, leaves up to 8 triangles.
+  /// Quickest build: bvh8 from a binned SAH with 8 bins, leaves up to 8 triangles.
   static BuildOptions fast() {
     BuildOptions o;
     o.bin_count = 8;
     o.max_leaf_size = 8;
     return o;
   }
-  /// The default: binned SAH with 16 bins.
+  /// The default: bvh8 collapsed from a binned SAH tree with 16 bins.
   static BuildOptions balanced() { return BuildOptions{}; }
-  /// Best tree, slower build: full-sweep SAH.
+  /// Best tree, slower build: bvh8 collapsed from a full-sweep SAH tree.
   static BuildOptions best() {
     BuildOptions o;
-    o.structure = "bvh2.sweep";
     o.collapse_from = "bvh2.sweep";
     return o;
   }

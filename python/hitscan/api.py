@@ -309,7 +309,7 @@ def build(mesh: Any, faces: Any = None, *, structure: str | None = None,
     mesh: a hitscan.Mesh, a trimesh.Trimesh, a file path, or (V, 3) vertices with faces.
     preset: "fast", "balanced" (default) or "best"; it picks the structure and the options
         below, and any option given explicitly overrides it (see hitscan.presets()).
-    structure: one of hitscan.structures(); the default is the preset's ("bvh2.binned").
+    structure: one of hitscan.structures(); the default is the preset's ("bvh8").
     threads: threads for the build and, by default, for queries (0 = all cores).
     max_leaf_size: max triangles per leaf (1..65535); larger builds faster, traces slower.
     min_leaf_size: SAH builders make a leaf of any node this small (1..max_leaf_size).

@@ -162,7 +162,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("-o", "--output", default="render.png", metavar="PNG",
                    help="output file (default: render.png)")
     r.add_argument("--structure", default=None, metavar="NAME",
-                   help="acceleration structure (default: the library's, bvh2.binned; see "
+                   help="acceleration structure (default: the library's, bvh8; see "
                    "`hitscan bench`)")
     r.add_argument("--size", type=_size, default=(1024, 768), metavar="WxH",
                    help="image size (default: 1024x768)")

@@ -265,7 +265,8 @@ TEST(BadBuild, PresetsBuildAndValidate) {
   EXPECT_EQ(BuildOptions::fast().bin_count, 8u);
   EXPECT_EQ(BuildOptions::fast().max_leaf_size, 8u);
   EXPECT_EQ(BuildOptions::balanced().structure, BuildOptions{}.structure);
-  EXPECT_EQ(BuildOptions::best().structure, "bvh2.sweep");
+  EXPECT_EQ(BuildOptions::best().structure, "bvh8");
+  EXPECT_EQ(BuildOptions::best().collapse_from, "bvh2.sweep");
 }
 
 // Queries: each bad ray batch throws before writing anything, and the Accel is unharmed.

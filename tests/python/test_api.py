@@ -251,7 +251,8 @@ def test_stats_keys():
     for key in ("structure", "triangles", "nodes", "leaves", "depth", "memory_bytes",
                 "build_seconds"):
         assert key in s
-    assert s["triangles"] == 69451 and s["nodes"] == 2 * s["leaves"] - 1
+    assert s["structure"] == "bvh8" and s["kernel"] == hitscan.kernels()[-1]
+    assert s["triangles"] == 69451 and s["nodes"] == s["wide_nodes"] + s["leaves"]
     assert s["memory_bytes"] > 0 and s["build_seconds"] >= 0
 
 
