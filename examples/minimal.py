@@ -6,7 +6,7 @@ import hitscan
 
 vertices = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=np.float32)
 faces = np.array([[0, 1, 2], [0, 2, 3]])
-scene = hitscan.build(vertices, faces)  # structure="bvh2.binned" by default
+scene = hitscan.build(vertices, faces)  # structure="bvh8" by default
 
 origins = np.array([[0.25, 0.5, 1], [0.75, 0.5, 1], [2, 2, 1], [0.5, 0.5, -1]], dtype=np.float32)
 directions = np.tile([0, 0, -1], (4, 1))
