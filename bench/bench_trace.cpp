@@ -37,14 +37,25 @@ struct Args {
   int runs = 5;
   unsigned threads = 0;
   std::vector<std::string> structures;  // empty: all registered
-  bool naive = false, json = false, list = false;
+  bool naive = false, json = false, list = false, packets = true;
 };
+
+// "bvh8@avx2": a structure with its kernel named (the wide BVHs); plain names use "auto".
+hitscan::BuildOptions options_for(const std::string& name, unsigned threads, bool packets) {
+  hitscan::BuildOptions o;
+  const std::size_t at = name.find('@');
+  o.structure = name.substr(0, at);
+  if (at != std::string::npos) o.kernel = name.substr(at + 1);
+  o.threads = threads;
+  o.packets = packets;
+  return o;
+}
 
 [[noreturn]] void usage(const char* why) {
   std::fprintf(stderr,
                "hitscan_bench_trace: %s\nusage: hitscan_bench_trace [scene.ply] [--soup N] "
-               "[--rays N] [--runs N] [--threads N] [--structures a,b] [--naive] [--json] "
-               "[--list]\n",
+               "[--rays N] [--runs N] [--threads N] [--structures a,b] [--no-packets] [--naive] "
+               "[--json] [--list]\n(a structure may name its kernel: bvh8@avx2)\n",
                why);
   std::exit(2);
 }
@@ -73,6 +84,7 @@ Args parse(int argc, char** argv) {
       for (std::string name; std::getline(list, name, ',');)
         if (!name.empty()) a.structures.push_back(name);
     } else if (s == "--naive") a.naive = true;
+    else if (s == "--no-packets") a.packets = false;
     else if (s == "--json") a.json = true;
     else if (s == "--list") a.list = true;
     else if (s == "-h" || s == "--help") usage("help");
@@ -181,11 +193,11 @@ int main(int argc, char** argv) {
       std::vector<double> build_times;
       for (int r = 0; r + 1 < args.runs; ++r) {
         const auto start = std::chrono::steady_clock::now();
-        (void)Accel::build(mesh, {name, args.threads, 4});
+        (void)Accel::build(mesh, options_for(name, args.threads, args.packets));
         build_times.push_back(seconds_since(start));
       }
       const auto start = std::chrono::steady_clock::now();
-      const Accel accel = Accel::build(mesh, {name, args.threads, 4});
+      const Accel accel = Accel::build(mesh, options_for(name, args.threads, args.packets));
       build_times.push_back(seconds_since(start));
       const hitscan::AccelStats stats = accel.stats();
       const double build_s = median(build_times);
