@@ -10,7 +10,8 @@
 # profiles stay in $OUT_DIR for callgrind_annotate / kcachegrind.
 # Environment: BUILD_DIR (default build/release), OUT_DIR (default $BUILD_DIR/callgrind),
 # RAYS (default 4000), SOUP (default 20000 triangles, when no scene is given), NAIVE=1 to
-# include the naive reference (slow under valgrind).
+# include the naive reference (slow under valgrind), STRUCTURES (default: every registered one;
+# "bvh8@scalar bvh8@avx2" names kernels; valgrind runs no AVX-512, so auto means avx2 there).
 set -euo pipefail
 
 BUILD_DIR=${BUILD_DIR:-build/release}
@@ -30,7 +31,7 @@ fi
 mkdir -p "$OUT_DIR"
 
 printf '%-16s %16s\n' structure "Ir (queries)"
-for structure in $("$BIN" --list); do
+for structure in ${STRUCTURES:-$("$BIN" --list)}; do
   if [[ "$structure" == naive && "${NAIVE:-0}" != 1 ]]; then continue; fi
   out="$OUT_DIR/callgrind.$structure.out"
   valgrind --tool=callgrind --collect-atstart=no --toggle-collect=hitscan_bench_trace_region \
