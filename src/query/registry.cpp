@@ -201,6 +201,12 @@ const std::vector<StructureEntry>& registry() {
   return entries;
 }
 
+std::vector<std::string> collapse_sources() {
+  std::vector<std::string> names;
+  for (const auto& b : bvh2_builders) names.push_back(b.name);
+  return names;
+}
+
 std::vector<std::string> structures() {
   std::vector<std::string> names;
   for (const auto& e : registry()) names.push_back(e.name);

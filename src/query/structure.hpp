@@ -67,4 +67,7 @@ struct StructureEntry {
 /// Every structure, in the order tests, benchmarks and the CLI list them.
 const std::vector<StructureEntry>& registry();
 
+/// The binary builders a wide BVH may be collapsed from (BuildOptions::collapse_from).
+std::vector<std::string> collapse_sources();
+
 }  // namespace hitscan

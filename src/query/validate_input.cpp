@@ -1,5 +1,6 @@
 #include "query/validate_input.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -72,11 +73,13 @@ void validate_build_options(const BuildOptions& options, const char* where) {
   if (!known)
     fail(ErrorCode::unknown_structure, where,
          "structure = '" + options.structure + "' is not registered; expected one of: " + names);
-  if (options.collapse_from != "bvh2.binned" && options.collapse_from != "bvh2.sweep" &&
-      options.collapse_from != "bvh2.median")
+  const std::vector<std::string> sources = collapse_sources();
+  if (std::find(sources.begin(), sources.end(), options.collapse_from) == sources.end()) {
+    std::string list;
+    for (const std::string& n : sources) list += (list.empty() ? "" : ", ") + n;
     fail(ErrorCode::invalid_option, where,
-         "collapse_from = '" + options.collapse_from +
-             "'; expected one of: bvh2.binned, bvh2.sweep, bvh2.median");
+         "collapse_from = '" + options.collapse_from + "'; expected one of: " + list);
+  }
   Isa isa = Isa::scalar;
   if (options.kernel != "auto" && !parse_isa(options.kernel, isa))
     fail(ErrorCode::invalid_option, where,

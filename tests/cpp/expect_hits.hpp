@@ -35,7 +35,6 @@
 #include <string>
 #include <vector>
 
-#include "hitscan/error.hpp"
 #include "geometry/triangle.hpp"
 #include "hitscan/accel.hpp"
 #include "scenes.hpp"
@@ -221,15 +220,8 @@ inline std::vector<std::string> structure_variants() {
     o.structure = name;
     const AccelStats s = Accel::build(tiny, o).stats();
     if (s.kernel.empty()) continue;
-    for (const char* isa : {"scalar", "sse4", "avx2", "avx512"}) {
-      if (s.kernel == isa) continue;
-      o.kernel = isa;
-      try {
-        Accel::build(tiny, o);
-        out.push_back(name + "@" + isa);
-      } catch (const Error&) {  // this CPU lacks it
-      }
-    }
+    for (const std::string& isa : kernels())
+      if (isa != s.kernel) out.push_back(name + "@" + isa);
   }
   return out;
 }
