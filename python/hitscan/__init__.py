@@ -9,9 +9,9 @@
 """
 
 from ._core import HitscanError, __version__
-from . import camera
+from . import camera, cost_model
 from .api import Hits, Mesh, Scene, TraversalCounters, build, kernels, presets, structures
 from .io import load
 
 __all__ = ["HitscanError", "Hits", "Mesh", "Scene", "TraversalCounters", "build", "camera",
-           "kernels", "load", "presets", "structures", "__version__"]
+           "cost_model", "kernels", "load", "presets", "structures", "__version__"]

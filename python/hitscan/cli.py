@@ -1,4 +1,5 @@
-"""The `hitscan` command (also `python -m hitscan`): info, render, stats and bench subcommands.
+"""The `hitscan` command (also `python -m hitscan`): info, render, stats, bench and plot
+subcommands.
 
 Errors in the input (a bad scene file, an unknown structure, a malformed option) print one
 line, `hitscan: error: ...`, to stderr and exit with status 2; there is no traceback.
@@ -165,7 +166,7 @@ def _parser() -> argparse.ArgumentParser:
 
     p = _Parser(prog="hitscan", description="Ray casting against triangle meshes: scene "
                 "information, a shaded render, tree quality and benchmarks of every "
-                "acceleration structure.")
+                "acceleration structure, and figures of them.")
     p.add_argument("--version", action="version", version=f"hitscan {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True,
                            parser_class=_Parser)
@@ -247,10 +248,53 @@ def _parser() -> argparse.ArgumentParser:
                    help="no progress bar (it is shown on stderr when that is a terminal)")
     _add_build_options(b)
 
+    pl = sub.add_parser("plot", help="figures (cost: the cost model against the clock)",
+                        description="Draw a figure (matplotlib) and print the figures behind "
+                        "it.")
+    plots = pl.add_subparsers(dest="figure", metavar="FIGURE", required=True,
+                              parser_class=_Parser)
+    c = plots.add_parser("cost", help="predicted against measured time per ray",
+                         description="Bench each scene at 1 thread (or read --bench files), "
+                         "fit per-operation costs (ns per ray, node, triangle) for each kernel "
+                         "family on the counted work, predict each structure's time per ray "
+                         "from its tree (SAH counts) and draw predicted against measured, one "
+                         "point per structure and ray kind; print the tables and the "
+                         "correlations (hitscan.cost_model).")
+    c.add_argument("scenes", nargs="*", metavar="SCENE",
+                   help='mesh files (PLY, OBJ, GLB, STL, OFF, ...) or "bunny", the bundled '
+                   "bunny; none are needed with --bench")
+    c.add_argument("-o", "--output", default="cost.png", metavar="PNG",
+                   help="output figure (default: cost.png)")
+    c.add_argument("--structures", type=_names, default=None, metavar="A,B",
+                   help="comma-separated structures, NAME+SOURCE as for stats (default: as "
+                   "bench; with --bench, every one in the files)")
+    c.add_argument("--kinds", type=_names, default=None, metavar="K,K",
+                   help="comma-separated ray kinds (default: primary,shadow,diffuse,random)")
+    c.add_argument("--size", type=_size, default=(1024, 768), metavar="WxH",
+                   help="primary ray resolution; random rays are as many (default: 1024x768)")
+    c.add_argument("--repeat", type=_positive, default=5, metavar="N",
+                   help="timed runs per figure (default: 5)")
+    c.add_argument("--camera", default="outside", metavar="VIEW",
+                   help="outside (default), inside (the interior view of sibenik or "
+                   "crytek_sponza) or eye/target as --camera=ex,ey,ez/tx,ty,tz")
+    c.add_argument("--bench", action="extend", nargs="+", default=None, metavar="FILE.json",
+                   help="also (or instead of benching SCENEs) read bench results: the JSON of "
+                   "hitscan bench --json (with 1-thread rows) or of hitscan plot cost --json")
+    c.add_argument("--costs", default=None, metavar="FILE",
+                   help="per-operation costs from FILE (written by --save-costs) instead of "
+                   "fitting them")
+    c.add_argument("--save-costs", default=None, metavar="FILE",
+                   help="write the costs used, with this machine's description, as JSON")
+    c.add_argument("--json", default=None, metavar="FILE",
+                   help="also write the points, costs, correlations and bench results as JSON")
+    c.add_argument("--no-progress", action="store_true",
+                   help="no progress bar (it is shown on stderr when that is a terminal)")
+
     info.set_defaults(run=_cmd_info)
     r.set_defaults(run=_cmd_render)
     st.set_defaults(run=_cmd_stats)
     b.set_defaults(run=_cmd_bench)
+    c.set_defaults(run=_cmd_plot_cost)
     return p
 
 
@@ -324,9 +368,7 @@ def _cmd_bench(args) -> int:
     from .rays import KINDS
 
     _check_structures("bench", args.structures or [])
-    for k in args.kinds or []:
-        if k not in KINDS:
-            raise UsageError(f"bench: unknown ray kind {k!r}; expected some of {', '.join(KINDS)}")
+    _check_kinds("bench", args.kinds or [])
     if args.structures == [] or args.kinds == []:
         raise UsageError("bench: --structures and --kinds need at least one name")
     options = _build_options("bench", args)
@@ -362,6 +404,52 @@ def _cmd_bench(args) -> int:
     print(f"\nbench took {result['wall_seconds']:.1f} s")
     if args.json:
         _write_json(args.json, result)
+    return 0
+
+
+def _check_kinds(command: str, kinds) -> None:
+    from .rays import KINDS
+
+    for k in kinds:
+        if k not in KINDS:
+            raise UsageError(f"{command}: unknown ray kind {k!r}; expected some of "
+                             f"{', '.join(KINDS)}")
+
+
+def _cmd_plot_cost(args) -> int:
+    from . import cost_model
+    from .bench import default_structures, run_bench
+    from .camera import parse_viewpoint
+    from .plot import cost_figure
+    from .rays import KINDS
+
+    command = "plot cost"
+    if not args.scenes and not args.bench:
+        raise UsageError(f"{command}: give at least one SCENE or --bench FILE")
+    if args.structures == [] or args.kinds == []:
+        raise UsageError(f"{command}: --structures and --kinds need at least one name")
+    _check_structures(command, args.structures or [])
+    _check_kinds(command, args.kinds or [])
+    results = [r for path in args.bench or [] for r in cost_model.read_bench(path)]
+    costs, costs_file = cost_model.load_costs(args.costs) if args.costs else (None, None)
+    viewpoints = [parse_viewpoint(args.camera, s) for s in args.scenes]  # before any bench
+    for scene, viewpoint in zip(args.scenes, viewpoints):
+        mesh = _load(scene)
+        results.append(run_bench(
+            mesh, args.structures or default_structures(mesh), args.kinds or KINDS,
+            args.repeat, (1,), False, args.size, camera=viewpoint,
+            progress=sys.stderr.isatty() and not args.no_progress,
+            name=os.path.basename(str(scene))))
+    analysis = cost_model.analyse(results, costs, costs_file, args.structures, args.kinds)
+    print(cost_model.format_report(analysis, args.costs))
+    cost_figure(analysis, args.output)
+    print(f"wrote {args.output}")
+    if args.save_costs:
+        cost_model.save_costs(args.save_costs, analysis["costs"],
+                              (costs_file or {}).get("fitted_on", analysis["scenes"]))
+        print(f"wrote {args.save_costs}")
+    if args.json:
+        _write_json(args.json, {**analysis, "bench": results})
     return 0
 
 
