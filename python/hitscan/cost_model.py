@@ -42,9 +42,12 @@ from .rays import KINDS
 COST_KEYS = ("ray_ns", "node_ns", "triangle_ns")
 #: Marks a costs file (save_costs) so that another JSON file is refused with a clear message.
 COSTS_FORMAT = "hitscan-costs-1"
+#: A median measured/predicted ratio outside this band gets a note.
+RATIO_BAND = (0.8, 1.25)
 #: Why each ray kind breaks the model's assumptions.
 KIND_FAILURES = {
-    "primary": "closest hit: the traversal skips the boxes beyond the nearest hit found",
+    "primary": "closest hit: the traversal skips the boxes beyond the nearest hit found (and "
+               "from a camera inside the scene, the rays start inside the box)",
     "shadow": "occlusion: stops at the first hit; segments from a surface point to the light",
     "diffuse": "closest hit from surface points inside the scene, mostly hitting a nearby wall",
     "random": "origins inside the box: the lines of the model cross the whole box from outside",
@@ -104,7 +107,7 @@ def points(results) -> list[dict]:
                      "measured_triangles": float(m["triangles_tested"]),
                      "predicted_nodes": None if pred_nodes is None else share * pred_nodes,
                      "predicted_triangles": None if pred_tris is None else share * pred_tris,
-                     "predicted_ns": None, "modelled": True, "why": None}
+                     "predicted_ns": None, "counted_ns": None, "modelled": True, "why": None}
                 if pred_nodes is None or pred_tris is None:
                     p.update(modelled=False, why="no tree to predict from")
                 elif ns is None:
@@ -157,10 +160,15 @@ def fit_costs(pts) -> dict:
     return costs
 
 
+def _time(c: dict, nodes: float, triangles: float) -> float:
+    return c["ray_ns"] + c["node_ns"] * nodes + c["triangle_ns"] * triangles
+
+
 def predict(pts, costs: dict) -> list[dict]:
     """The points with "predicted_ns" = c_ray + c_node x predicted nodes + c_tri x predicted
-    triangles, from their family's costs; a modelled point whose family has no costs gets
-    modelled False."""
+    triangles, from their family's costs, and "counted_ns", the same on the measured counts
+    (what the costs alone explain); a modelled point whose family has no costs gets modelled
+    False."""
     out = []
     for p in pts:
         p = dict(p)
@@ -168,8 +176,8 @@ def predict(pts, costs: dict) -> list[dict]:
         if p["modelled"] and c is None:
             p.update(modelled=False, why=f"no fitted costs for {p['family']}")
         elif p["modelled"]:
-            p["predicted_ns"] = (c["ray_ns"] + c["node_ns"] * p["predicted_nodes"]
-                                 + c["triangle_ns"] * p["predicted_triangles"])
+            p["predicted_ns"] = _time(c, p["predicted_nodes"], p["predicted_triangles"])
+            p["counted_ns"] = _time(c, p["measured_nodes"], p["measured_triangles"])
         out.append(p)
     return out
 
@@ -193,13 +201,15 @@ def _agreement(pairs) -> dict:
             "median_ratio": float(np.median(ratio[:, 1] / ratio[:, 0])) if len(ratio) else None}
 
 
-QUANTITIES = {"time": ("predicted_ns", "measured_ns"),
+#: What is correlated: (predicted, measured) keys of a point. "counted" is the time the costs
+#: give on the measured counts: its error is the costs', the rest is the counts'.
+QUANTITIES = {"time": ("predicted_ns", "measured_ns"), "counted": ("counted_ns", "measured_ns"),
               "nodes": ("predicted_nodes", "measured_nodes"),
               "triangles": ("predicted_triangles", "measured_triangles")}
 
 
 def correlations(pts) -> dict:
-    """{kind or "all": {"time" | "nodes" | "triangles": {"points", "r_log", "r",
+    """{kind or "all": {"time" | "counted" | "nodes" | "triangles": {"points", "r_log", "r",
     "median_ratio"}}} over the modelled points (every structure and scene): Pearson r of the
     logs and of the values, predicted against measured, and the median of measured/predicted."""
     pts = [p for p in pts if p["modelled"]]
@@ -299,14 +309,26 @@ def analyse(results, costs: dict | None = None, costs_file: dict | None = None,
         if note:
             notes.append(note)
     corr = correlations(pts)
+
+    def off(*ratios):
+        return any(r is not None and not RATIO_BAND[0] <= r <= RATIO_BAND[1] for r in ratios)
+
     for k, c in corr.items():
         if k == "all":
             continue
         n, t = c["nodes"]["median_ratio"], c["triangles"]["median_ratio"]
-        if n is not None and t is not None and not (0.8 <= n <= 1.25 and 0.8 <= t <= 1.25):
+        if off(n, t):
             notes.append(f"{k}: measured/predicted nodes x{n:.2f}, triangles x{t:.2f} (median): "
                          + KIND_FAILURES[k])
-    return {"scenes": scenes, "machine": _machine(),
+        counted = c["counted"]["median_ratio"]
+        if off(counted):
+            notes.append(f"{k}: measured time / (costs x measured counts) x{counted:.2f} "
+                         "(median): the cost of a node or a triangle depends on the rays "
+                         "(coherent ones find the nodes in cache and share packets, incoherent "
+                         "ones miss), which one cost per operation cannot say")
+    runs = [{"scene": scene_label(r), "triangles": r.get("triangles"), "size": r.get("size"),
+             "repeat": r.get("repeat"), "rays": r.get("rays")} for r in results]
+    return {"scenes": scenes, "runs": runs, "machine": _machine(),
             "costs": costs, "costs_source": "fitted" if fitted else "given",
             "costs_machine": None if fitted else (costs_file or {}).get("machine"),
             "points": pts, "correlations": corr,
@@ -331,8 +353,8 @@ def format_report(analysis: dict, costs_path=None) -> str:
              f"scenes: {', '.join(analysis['scenes'])}",
              "machine: {cores_usable} cores usable ({cpu_count} CPUs), {platform}; hitscan "
              "{hitscan}".format(**analysis["machine"]), ""]
-    source = ("fitted on these points by non-negative least squares on the measured counts "
-              "(relative residuals)" if analysis["costs_source"] == "fitted"
+    source = ("fitted on these points: non-negative least squares on the measured counts, "
+              "relative residuals" if analysis["costs_source"] == "fitted"
               else f"loaded from {costs_path or 'a file'}")
     lines.append(f"costs per operation, ns ({source}); fit error: rms of (fit - measured) / "
                  "measured with the measured counts")
@@ -340,9 +362,14 @@ def format_report(analysis: dict, costs_path=None) -> str:
              _stat(c.get("rms_relative_error"))] for fam, c in analysis["costs"].items()]
     lines += _table(["family", "points", "per ray", "per node", "per triangle", "fit error"],
                     body)
+    runs = {r["scene"]: r for r in analysis.get("runs", [])}
     for scene in analysis["scenes"]:
-        lines += ["", f"{scene}: measured / predicted per ray; in root: share of the rays that "
-                  "entered the root box (counted)"]
+        run = runs.get(scene) or {}
+        about = (f": {run['triangles']:,} triangles, {run['size'][0]}x{run['size'][1]} camera, "
+                 f"median of {run['repeat']} run(s)" if run.get("size") else "")
+        lines += ["", f"{scene}{about}; measured / predicted per ray; in root: share of the rays "
+                  "that entered the root box (counted); ns from counts: the costs x the "
+                  "measured counts"]
         body = []
         for p in (p for p in analysis["points"] if p["scene"] == scene):
             ratio = (p["measured_ns"] / p["predicted_ns"]
@@ -352,11 +379,13 @@ def format_report(analysis: dict, costs_path=None) -> str:
                          _pair(p["measured_nodes"], p["predicted_nodes"]),
                          _pair(p["measured_triangles"], p["predicted_triangles"]),
                          _pair(p["measured_ns"], p["predicted_ns"]),
-                         _fmt(ratio) if p["modelled"] else "(measured only)"])
-        lines += _table(["structure", "kind", "in root", "nodes", "triangles", "ns", "ratio"],
-                        body)
+                         _fmt(ratio) if p["modelled"] else "(measured only)",
+                         _fmt(p["counted_ns"])])
+        lines += _table(["structure", "kind", "in root", "nodes", "triangles", "ns", "ratio",
+                         "ns from counts"], body)
     lines += ["", "predicted against measured, over every structure and scene: Pearson r of "
-              "the logs, r of the values, median of measured / predicted"]
+              "the logs, r of the values, median of measured / predicted; counted: the time "
+              "from the measured counts (the costs' own error)"]
     head = ["kind", "points"]
     for q in QUANTITIES:
         head += [f"{q} r(log)", "r", "median"]

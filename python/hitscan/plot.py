@@ -22,7 +22,7 @@ def _figure(panels: int):
 
     cols = min(panels, PANELS_PER_ROW)
     rows = -(-panels // cols)
-    fig = Figure(figsize=(PANEL_INCHES * cols + 2.2, PANEL_INCHES * rows + 0.6),
+    fig = Figure(figsize=(PANEL_INCHES * cols + 2.2, PANEL_INCHES * rows + 1.0),
                  layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
@@ -77,9 +77,8 @@ def cost_figure(analysis: dict, path) -> None:
     corr = analysis["correlations"]["all"]
     _log_panel(ax, [p[k] for p in pts for k in ("predicted_nodes", "predicted_triangles")],
                [p[k] for p in pts for k in ("measured_nodes", "measured_triangles")],
-               "work per ray, every scene: nodes (filled),\ntriangles (open); "
-               f"{_r_text(corr['nodes'])}, {_r_text(corr['triangles'])}", "predicted",
-               "measured")
+               f"work per ray, every scene\nnodes (filled) {_r_text(corr['nodes'])}\n"
+               f"triangles (open) {_r_text(corr['triangles'])}", "predicted", "measured")
 
     handles = [Line2D([], [], ls="", marker="o", color=colours[s], label=s) for s in structures]
     handles += [Line2D([], [], ls="", marker=KIND_MARKERS[k], color="0.3", label=k)
@@ -89,4 +88,4 @@ def cost_figure(analysis: dict, path) -> None:
     all_time = analysis["correlations"]["all"]["time"]
     fig.suptitle("cost model vs time at 1 thread: " + _r_text(all_time) + " over "
                  f"{all_time['points']} points (costs {analysis['costs_source']})")
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")  # equal aspect can push labels out
