@@ -16,6 +16,7 @@ add_library(hitscan STATIC
   layouts/octree.cpp
   builders/octree.cpp
   query/octree_structure.cpp
+  query/dacrt_structure.cpp
   metrics/tree_quality.cpp
   traversal/wide.cpp
   traversal/wide_scalar.cpp

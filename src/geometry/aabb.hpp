@@ -31,6 +31,13 @@ struct Aabb {
   }
 };
 
+/// The two cells a split of `cell` at x[axis] = pos makes.
+HITSCAN_INLINE void split_cell(const Aabb& cell, int axis, float pos, Aabb& left, Aabb& right) {
+  left = cell, right = cell;
+  (axis == 0 ? left.hi.x : axis == 1 ? left.hi.y : left.hi.z) = pos;
+  (axis == 0 ? right.lo.x : axis == 1 ? right.lo.y : right.lo.z) = pos;
+}
+
 /// 1 + 2 * gamma(3) with gamma(n) = n*eps / (1 - n*eps), eps = 2^-24 (Ize 2013).
 inline constexpr float robust_far_scale = 1.0f + 2.0f * (3.0f * 0x1p-24f) / (1.0f - 3.0f * 0x1p-24f);
 

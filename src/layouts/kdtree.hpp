@@ -60,11 +60,4 @@ struct KdTree {
 /// The box of a triangle as the kd-tree sees it (empty for a degenerate one).
 Aabb kd_triangle_box(const Triangle& tri);
 
-/// The two cells a split of `cell` at x[axis] = pos makes.
-HITSCAN_INLINE void split_cell(const Aabb& cell, int axis, float pos, Aabb& left, Aabb& right) {
-  left = cell, right = cell;
-  (axis == 0 ? left.hi.x : axis == 1 ? left.hi.y : left.hi.z) = pos;
-  (axis == 0 ? right.lo.x : axis == 1 ? right.lo.y : right.lo.z) = pos;
-}
-
 }  // namespace hitscan

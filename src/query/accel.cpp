@@ -21,11 +21,6 @@ struct Accel::Impl {
   std::once_flag quality_once;  // EPO is computed on the first stats() call only
 };
 
-namespace {
-// Rays per work item: large enough to amortise the atomic, small enough to balance load.
-constexpr std::size_t ray_grain = 256;
-}  // namespace
-
 Accel::Accel(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Accel::Accel(Accel&&) noexcept = default;
 Accel& Accel::operator=(Accel&&) noexcept = default;
@@ -53,39 +48,45 @@ Accel Accel::build(Mesh mesh, const BuildOptions& options) {
 
 namespace {
 
-// The one batch loop behind the four queries: validate every ray, then chunks over the pool.
+// The one batch loop behind the four queries: validate every ray, then chunks over the pool,
+// of the size the structure asks for.
 template <typename Trace>
-void run_batch(const RayBatchView& rays, const char* where, const QueryOptions& options,
-               Trace trace) {
+void run_batch(const Structure& structure, const RayBatchView& rays, const char* where,
+               const QueryOptions& options, Trace trace) {
   validate_rays(rays, where);
-  ThreadPool::global().parallel_for(rays.count, ray_grain, options.threads, trace);
+  ThreadPool::global().parallel_for(rays.count, structure.ray_grain(rays.count), options.threads,
+                                    trace);
 }
 
 }  // namespace
 
 void Accel::intersect(const RayBatchView& rays, const HitBatchView& hits,
                       const QueryOptions& options) const {
-  run_batch(rays, "intersect()", options, [&](std::size_t begin, std::size_t end) {
+  run_batch(*impl_->structure, rays, "intersect()", options,
+            [&](std::size_t begin, std::size_t end) {
     impl_->structure->intersect(rays, begin, end, hits, nullptr);
   });
 }
 
 void Accel::intersect_counted(const RayBatchView& rays, const HitBatchView& hits,
                               const CounterBatchView& counters, const QueryOptions& options) const {
-  run_batch(rays, "intersect()", options, [&](std::size_t begin, std::size_t end) {
+  run_batch(*impl_->structure, rays, "intersect()", options,
+            [&](std::size_t begin, std::size_t end) {
     impl_->structure->intersect(rays, begin, end, hits, &counters);
   });
 }
 
 void Accel::occluded(const RayBatchView& rays, std::uint8_t* out, const QueryOptions& options) const {
-  run_batch(rays, "occluded()", options, [&](std::size_t begin, std::size_t end) {
+  run_batch(*impl_->structure, rays, "occluded()", options,
+            [&](std::size_t begin, std::size_t end) {
     impl_->structure->occluded(rays, begin, end, out, nullptr);
   });
 }
 
 void Accel::occluded_counted(const RayBatchView& rays, std::uint8_t* out,
                              const CounterBatchView& counters, const QueryOptions& options) const {
-  run_batch(rays, "occluded()", options, [&](std::size_t begin, std::size_t end) {
+  run_batch(*impl_->structure, rays, "occluded()", options,
+            [&](std::size_t begin, std::size_t end) {
     impl_->structure->occluded(rays, begin, end, out, &counters);
   });
 }

@@ -11,6 +11,7 @@
 #include "metrics/tree_quality.hpp"
 #include "optimize/reinsertion.hpp"
 #include "query/structure.hpp"
+#include "query/dacrt_structure.hpp"
 #include "query/kdtree_structure.hpp"
 #include "query/octree_structure.hpp"
 #include "traversal/bvh2.hpp"
@@ -208,6 +209,17 @@ std::vector<StructureEntry> make_registry() {
   r.push_back({"naive", "every ray against every triangle: the reference",
                [](const Mesh& mesh, const BuildOptions& options, ThreadPool&) {
                  return std::unique_ptr<Structure>(new NaiveStructure(mesh, options));
+               }});
+  r.push_back({"dacrt",
+               "divide-and-conquer ray tracing, no stored tree: rays and triangles split "
+               "together (Mora 2011)",
+               [](const Mesh& mesh, const BuildOptions& options, ThreadPool&) {
+                 return make_dacrt_structure(mesh, options, false);
+               }});
+  r.push_back({"dacrt.sampled",
+               "dacrt choosing splits by ray sampling (Nabata et al. 2013)",
+               [](const Mesh& mesh, const BuildOptions& options, ThreadPool&) {
+                 return make_dacrt_structure(mesh, options, true);
                }});
   for (const auto& b : bvh2_builders) {
     const std::string name = b.name;

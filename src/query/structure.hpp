@@ -25,6 +25,11 @@ class Structure {
   /// Any hit for rays [begin, end): out[i] = 1 when blocked.
   virtual void occluded(const RayBatchView& rays, std::size_t begin, std::size_t end,
                         std::uint8_t* out, const CounterBatchView* counters) const = 0;
+  /// Rays per work item of a batch of `count` rays. Small items balance the load of
+  /// ray-by-ray kernels; batch algorithms (dacrt) amortise work over the rays of an item and
+  /// want large ones. It must not depend on the thread count: for a batch algorithm the
+  /// items decide the answers to ties and the work counted per ray.
+  virtual std::size_t ray_grain(std::size_t /*count*/) const { return 256; }
   /// Fills the node/leaf/depth/memory and cheap quality fields of stats, at build time.
   virtual void fill_stats(AccelStats& stats) const = 0;
   /// Fills the expensive quality figures (EPO); called once, on the first stats() request.

@@ -230,6 +230,10 @@ inline std::vector<std::string> structure_variants() {
   return out;
 }
 
+/// Structures that trace the rays of a batch together (dacrt): how much work a ray does, and
+/// which of two tied triangles it reports, depend on the other rays of its batch.
+inline bool traces_batches(const std::string& variant) { return variant.rfind("dacrt", 0) == 0; }
+
 /// The build options of a structure_variants() name: "structure", "structure@kernel", or
 /// "structure+bvh2.source" (the binary tree a wide one collapses or bvh2.optimized improves).
 inline BuildOptions variant_options(const std::string& variant, unsigned threads = 0,

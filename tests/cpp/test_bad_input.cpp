@@ -237,7 +237,7 @@ TEST(BadBuild, EdgesOfTheSahOptionRangesAreAccepted) {
         if (name.rfind("bvh", 0) == 0) {
           EXPECT_LE(s.leaf_size_histogram.size(), std::size_t(o.max_leaf_size) + 1);
         }
-        EXPECT_FALSE(std::isnan(s.sah_cost));
+        EXPECT_EQ(std::isnan(s.sah_cost), traces_batches(name)) << "dacrt stores no tree to cost";
       } catch (const Error& e) {
         ADD_FAILURE() << "rejected: " << e.what();
       }

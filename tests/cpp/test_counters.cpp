@@ -141,12 +141,14 @@ TEST_P(Counters, WorkObeysTheTraversalRules) {
         bad_tris += has_tree && k->tris[i] > n;  // each triangle lies in one leaf
       }
       // Naive tests every triangle for a closest hit, and has no nodes.
-      if (!has_tree)
+      if (GetParam() == "naive")
         bad_naive += closest.counts.tris[i] != n || closest.counts.nodes[i] != 0 ||
                      closest.counts.boxes[i] != 0;
-      // Any hit follows the closest-hit traversal up to its first hit, then stops.
-      bad_prefix += any.nodes[i] > closest.counts.nodes[i] ||
-                    any.boxes[i] > closest.counts.boxes[i] || any.tris[i] > closest.counts.tris[i];
+      // Any hit follows the closest-hit traversal up to its first hit, then stops. (Not so
+      // in a batch: once some rays stop, the others' cells are split differently.)
+      bad_prefix += !traces_batches(GetParam()) &&
+                    (any.nodes[i] > closest.counts.nodes[i] ||
+                     any.boxes[i] > closest.counts.boxes[i] || any.tris[i] > closest.counts.tris[i]);
       // A hit needs a triangle test, and for a tree the leaf holding it.
       if (closest.hits.found(i))
         bad_hit += closest.counts.tris[i] == 0 || (has_tree && closest.counts.nodes[i] == 0) ||
@@ -234,6 +236,11 @@ TEST_P(Counters, PredictionsArePositive) {
   for (const Case& c : cases()) {
     SCOPED_TRACE(c.scene.name);
     const AccelStats s = build(c.scene.mesh()).stats();
+    if (std::isnan(s.predicted_triangles_per_ray)) {  // no stored tree to predict from
+      EXPECT_TRUE(traces_batches(GetParam()));
+      EXPECT_TRUE(std::isnan(s.predicted_nodes_per_ray));
+      continue;
+    }
     EXPECT_GT(s.predicted_triangles_per_ray, 0.0);
     EXPECT_TRUE(std::isfinite(s.predicted_triangles_per_ray));
     if (s.nodes > 0) {
@@ -263,6 +270,7 @@ TEST_P(Counters, MeanWorkOfRandomLinesMatchesThePrediction) {
     SCOPED_TRACE("max_leaf_size " + std::to_string(leaf));
     const Accel accel = build(mesh, leaf);
     const AccelStats s = accel.stats();
+    if (std::isnan(s.predicted_nodes_per_ray)) GTEST_SKIP() << "no stored tree, no prediction";
     const Vec3f lo = mesh.bounds_min(), hi = mesh.bounds_max();
     const Vec3f centre = (lo + hi) * 0.5f, ext = hi - lo;
     const float radius = 0.5f * std::sqrt(dot(ext, ext)) * 1.01f;
