@@ -192,10 +192,12 @@ void bind_accel(nb::module_& m) {
         d["bytes_per_triangle"] = s.triangles ? double(s.memory_bytes) / double(s.triangles) : 0.0;
         d["traversal_cost"] = s.traversal_cost;
         d["intersection_cost"] = s.intersection_cost;
-        d["sah_cost"] = s.sah_cost;
-        d["epo"] = std::isnan(s.epo) ? nb::none() : nb::cast(s.epo);  // NaN: not defined for it
-        d["predicted_nodes_per_ray"] = s.predicted_nodes_per_ray;
-        d["predicted_triangles_per_ray"] = s.predicted_triangles_per_ray;
+        // NaN: not defined for this structure (EPO beyond binary trees; no tree for dacrt).
+        const auto defined = [](double x) { return std::isnan(x) ? nb::none() : nb::cast(x); };
+        d["sah_cost"] = defined(s.sah_cost);
+        d["epo"] = defined(s.epo);
+        d["predicted_nodes_per_ray"] = defined(s.predicted_nodes_per_ray);
+        d["predicted_triangles_per_ray"] = defined(s.predicted_triangles_per_ray);
         d["average_leaf_depth"] = s.average_leaf_depth;
         d["leaf_size_histogram"] = s.leaf_size_histogram;
         for (const auto& [key, value] : s.extra) d[key.c_str()] = value;

@@ -457,9 +457,9 @@ def _run_mitsuba(mesh, ray_sets, check_sets, reference, kinds, thread_counts, re
 def counted_cost(scene, rs, threads=None) -> dict:
     """Mean work per ray of one counted run of rs through scene: nodes_visited, boxes_tested,
     triangles_tested over all rays, and in "in_root" over the rays_in_root that entered the
-    root box (what the SAH predicts; every ray for a structure without a tree)."""
+    root box (what the SAH predicts; every ray for naive, which has no box)."""
     _, c = rs.trace_counted(scene, threads)
-    in_root = c.nodes_visited > 0 if scene.stats().get("nodes") else np.ones(len(rs), bool)
+    in_root = c.nodes_visited > 0 if scene.structure != "naive" else np.ones(len(rs), bool)
     n = int(in_root.sum())
     return {"rays": len(rs), **c.mean(), "rays_in_root": n,
             "in_root": {k: float(getattr(c, k)[in_root].mean()) if n else 0.0

@@ -66,7 +66,7 @@ def test_bad_mesh_arrays(vertices, faces, match):
 
 
 def test_bad_build_options():
-    with raises(r"structure = 'bvh9' is not registered; expected one of: naive, bvh2.median"):
+    with raises(r"structure = 'bvh9' is not registered; expected one of: naive, dacrt, "):
         hitscan.build(TRI_V, TRI_F, structure="bvh9")
     with raises("structure = 3"):
         hitscan.build(TRI_V, TRI_F, structure=3)

@@ -119,7 +119,9 @@ def test_run_bench_in_process(bunny):
     assert "cost per ray: measured vs predicted" in table
     assert r["rays_traced_with"] == hitscan.build(bunny).structure
     for row in r["results"]:
-        assert row["sah_cost"] > 0
+        # dacrt stores no tree: no SAH cost and no predictions
+        assert row["sah_cost"] > 0 if not row["structure"].startswith("dacrt") else \
+            row["sah_cost"] is None
         # EPO is defined for binary trees (and naive); the wide ones report None
         binary = row["structure"] == "naive" or row["structure"].startswith("bvh2")
         assert row["epo"] >= 0 if binary else row["epo"] is None
@@ -127,7 +129,11 @@ def test_run_bench_in_process(bunny):
     cost = r["cost_per_ray"]
     assert list(cost) == names
     for name, c in cost.items():
-        assert c["predicted"]["nodes_per_ray"] >= 0 and c["predicted"]["triangles_per_ray"] > 0
+        if name.startswith("dacrt"):
+            assert c["predicted"] == {"nodes_per_ray": None, "triangles_per_ray": None}
+        else:
+            assert c["predicted"]["nodes_per_ray"] >= 0
+            assert c["predicted"]["triangles_per_ray"] > 0
         for k in KINDS:
             m = c["measured"][k]
             assert m["rays"] == r["rays"][k] and 0 < m["rays_in_root"] <= m["rays"]

@@ -164,6 +164,11 @@ def test_stats_fields(bunny_stats, bunny):
         assert s["structure"] == name and s["triangles"] == n
         assert s["bytes_per_triangle"] == pytest.approx(s["memory_bytes"] / n)
         assert s["traversal_cost"] == 1.0 and s["intersection_cost"] == 1.0
+        if name.startswith("dacrt"):  # no stored tree: nothing to cost or predict
+            assert s["nodes"] == s["leaves"] == 0 and s["leaf_size_histogram"] == []
+            assert s["sah_cost"] is None and s["epo"] is None
+            assert s["predicted_nodes_per_ray"] is None is s["predicted_triangles_per_ray"]
+            continue
         assert s["sah_cost"] > 0
         binary = name == "naive" or name.startswith("bvh2")  # EPO: binary trees only
         assert s["epo"] >= 0 if binary else s["epo"] is None
@@ -241,8 +246,13 @@ def test_counters(soup, structure):
     blocked, oc = scene.occluded(o, d, stats=True)
     np.testing.assert_array_equal(blocked, scene.occluded(o, d))
     np.testing.assert_array_equal(blocked, ref_blocked)
-    for field in ("nodes_visited", "boxes_tested", "triangles_tested"):
-        assert np.all(getattr(oc, field) <= getattr(c, field)), field
+    # Any hit does a prefix of the closest-hit work; not so per ray for dacrt, where the
+    # rays that stop change how the others' cells are split: there it tests fewer triangles.
+    if structure.startswith("dacrt"):
+        assert oc.triangles_tested.sum() < c.triangles_tested.sum()
+    else:
+        for field in ("nodes_visited", "boxes_tested", "triangles_tested"):
+            assert np.all(getattr(oc, field) <= getattr(c, field)), field
     m = c.mean()
     assert set(m) == {"nodes_visited", "boxes_tested", "triangles_tested"}
     assert m["triangles_tested"] == pytest.approx(c.triangles_tested.mean())
