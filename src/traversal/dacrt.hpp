@@ -35,6 +35,9 @@ struct DacrtConfig {
   std::size_t leaf_pairs = 1024;
   /// ... or when it holds at most this many triangles.
   std::size_t leaf_triangles = 8;
+  /// A cell with more triangles is split even where the SAH says intersecting directly is
+  /// cheaper (it ignores that rays stop at hits).
+  std::size_t max_direct = 64;
   /// Candidate planes for the split, evenly spaced across the cell's longest axis.
   int candidates = 8;
   /// Choose splits by ray sampling instead of surface areas.
@@ -239,7 +242,14 @@ class DacrtTracer {
       starts[plane_index(b.lo[axis], lo, inv_step, n)]++;
       ends[plane_index(b.hi[axis], lo, inv_step, n)]++;
     }
-    float best_cost = config_.intersection_cost * float(t1 - t0);  // intersecting directly
+    // The cost of intersecting directly, which a split must beat; but above max_direct
+    // triangles the cell is split anyway. The SAH counts every ray as crossing all of both
+    // halves it reaches: it cannot see rays stop at a hit in the near half, and where the
+    // sample says every ray crosses both halves (shadow rays converging on a light) no split
+    // would ever beat it, leaving leaves of thousands of triangles.
+    float best_cost = t1 - t0 > config_.max_direct
+                          ? std::numeric_limits<float>::infinity()
+                          : config_.intersection_cost * float(t1 - t0);
     Split best;
     std::uint32_t left = 0, right = t1 - t0;
     for (int j = 0; j < n; ++j) {

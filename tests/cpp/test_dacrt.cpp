@@ -94,6 +94,9 @@ std::vector<NamedConfig> extreme_configs() {
   c.max_depth = 64, c.max_stalls = 0;
   out.push_back({"no stalls", c});
   c = DacrtConfig{};
+  c.max_direct = 0;
+  out.push_back({"always split", c});
+  c = DacrtConfig{};
   c.leaf_pairs = std::size_t(1) << 40;
   out.push_back({"never split", c});
   c = DacrtConfig{};
