@@ -102,7 +102,14 @@ def ray_set(kind, origins, directions, tmax, query) -> RaySet:
 
 
 def _cosine_directions(normals: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Cosine-weighted unit directions about each unit normal (Malley's method)."""
+    """Cosine-weighted unit directions about each unit normal, from random numbers."""
+    return cosine_directions(normals, rng.random(len(normals)), rng.random(len(normals)))
+
+
+def cosine_directions(normals: np.ndarray, u1: np.ndarray, u2: np.ndarray) -> np.ndarray:
+    """Cosine-weighted unit directions about each unit normal (Malley's method: uniform points
+    on the unit disc, lifted to the hemisphere) from numbers u1, u2 in [0, 1): stratified
+    inputs give stratified directions."""
     n = normals
     # Branchless orthonormal basis (Duff et al. 2017), fine for any unit n.
     sign = np.where(n[:, 2] >= 0, 1.0, -1.0)
@@ -110,7 +117,6 @@ def _cosine_directions(normals: np.ndarray, rng: np.random.Generator) -> np.ndar
     b = n[:, 0] * n[:, 1] * a
     t = np.stack([1 + sign * n[:, 0] ** 2 * a, sign * b, -sign * n[:, 0]], axis=1)
     s = np.stack([b, sign + n[:, 1] ** 2 * a, -n[:, 1]], axis=1)
-    u1, u2 = rng.random(len(n)), rng.random(len(n))
     r, phi = np.sqrt(u1), 2 * np.pi * u2
     z = np.sqrt(np.maximum(0.0, 1 - u1))
     return (r * np.cos(phi))[:, None] * t + (r * np.sin(phi))[:, None] * s + z[:, None] * n
