@@ -6,12 +6,17 @@
     hits = scene.intersect(origins, directions)          # hits.t, hits.prim, hits.u, hits.v
     blocked = scene.occluded(origins, directions, tmax=dist)
     seen = scene.visible(p, q)
+    F, stderr = hitscan.view_factors(mesh, groups)      # between groups of triangles
+    b = hitscan.solve_radiosity(F, emission, reflectance).radiosity
 """
 
 from ._core import HitscanError, __version__
 from . import camera, cost_model
 from .api import Hits, Mesh, Scene, TraversalCounters, build, kernels, presets, structures
 from .io import load
+from .radiosity import solve_radiosity
+from .viewfactor import view_factors
 
 __all__ = ["HitscanError", "Hits", "Mesh", "Scene", "TraversalCounters", "build", "camera",
-           "cost_model", "kernels", "load", "presets", "structures", "__version__"]
+           "cost_model", "kernels", "load", "presets", "solve_radiosity", "structures",
+           "view_factors", "__version__"]

@@ -1,5 +1,5 @@
-"""The `hitscan` command (also `python -m hitscan`): info, render, stats, bench and plot
-subcommands.
+"""The `hitscan` command (also `python -m hitscan`): info, render, stats, bench, plot and
+viewfactor subcommands.
 
 Errors in the input (a bad scene file, an unknown structure, a malformed option) print one
 line, `hitscan: error: ...`, to stderr and exit with status 2; there is no traceback.
@@ -79,6 +79,34 @@ def _positive_cost(text: str) -> float:
     if x <= 0:
         raise argparse.ArgumentTypeError(f"{text!r}; expected a finite number > 0")
     return x
+
+
+def _reflectance(text: str) -> float:
+    x = _cost(text)
+    if x >= 1:
+        raise argparse.ArgumentTypeError(f"{text!r}; expected 0 <= reflectance < 1")
+    return x
+
+
+def _add_patch_options(p, samples: int, samples_help: str, groups_required: bool,
+                       groups_help: str):
+    """Options of the commands that compute view factors between groups of triangles."""
+    p.add_argument("--groups", required=groups_required, default=None, metavar="FILE",
+                   help=groups_help)
+    p.add_argument("--samples", type=_positive, default=samples, metavar="N",
+                   help=samples_help)
+    p.add_argument("--two-sided", action="store_true",
+                   help="patches emit and receive on both faces (default: only on the front, "
+                   "where the normal of counter-clockwise vertices points)")
+    p.add_argument("--seed", type=int, default=0, metavar="S",
+                   help="random seed (default: 0); the same seed gives the same result")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar (it is shown on stderr when that is a terminal)")
+
+
+GROUPS_FILE_HELP = ("one group id per triangle, in triangle order: a .npy array or text "
+                    "(one per line, or separated by commas or spaces; # comments); -1 = in no "
+                    "patch (it still blocks the view)")
 
 
 def _on_off(text: str) -> bool:
@@ -166,7 +194,8 @@ def _parser() -> argparse.ArgumentParser:
 
     p = _Parser(prog="hitscan", description="Ray casting against triangle meshes: scene "
                 "information, a shaded render, tree quality and benchmarks of every "
-                "acceleration structure, and figures of them.")
+                "acceleration structure, figures of them, and view factors between groups "
+                "of triangles.")
     p.add_argument("--version", action="version", version=f"hitscan {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True,
                            parser_class=_Parser)
@@ -179,7 +208,10 @@ def _parser() -> argparse.ArgumentParser:
     r = sub.add_parser("render", help="render a shaded PNG image",
                        description="Render the scene from the benchmark camera with Lambert "
                        "shading and hard shadows from the benchmark light; print the time "
-                       "and MRays/s (primary + shadow rays).")
+                       "and MRays/s (primary + shadow rays). --mode radiosity instead shows "
+                       "each patch's radiosity: view factors between the patches (--groups, "
+                       "or automatic ones), emission from --emission or the benchmark light's "
+                       "direct irradiance times the reflectance, and B = E + rho F B solved.")
     r.add_argument("scene", nargs="?", default=DEFAULT_SCENE, metavar="SCENE", help=SCENE_HELP)
     r.add_argument("-o", "--output", default="render.png", metavar="PNG",
                    help="output file (default: render.png)")
@@ -193,6 +225,22 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--camera", default="outside", metavar="VIEW",
                    help="outside (default), inside (the interior view of sibenik or "
                    "crytek_sponza) or eye/target as --camera=ex,ey,ez/tx,ty,tz")
+    r.add_argument("--mode", choices=["shaded", "radiosity"], default="shaded",
+                   help="shaded (default): Lambert shading and hard shadows; radiosity: each "
+                   "patch's radiosity, flat per patch")
+    rad = r.add_argument_group("radiosity (--mode radiosity)")
+    _add_patch_options(rad, 4096, "rays per patch for the view factors (default: 4096)",
+                       False, GROUPS_FILE_HELP + " (default: automatic patches, see "
+                       "--patch-grid)")
+    rad.add_argument("--patch-grid", type=_positive, default=8, metavar="K",
+                     help="without --groups: a patch is the triangles in one cell of a K^3 "
+                     "grid over the bounding box whose normals share a dominant axis and "
+                     "sign (default: 8)")
+    rad.add_argument("--emission", default=None, metavar="FILE",
+                     help="emission of each patch in group id order (a file like --groups'); "
+                     "default: the benchmark light's irradiance times the reflectance")
+    rad.add_argument("--reflectance", type=_reflectance, default=0.7, metavar="R",
+                     help="reflectance of every patch, 0 <= R < 1 (default: 0.7)")
 
     st = sub.add_parser("stats", help="tree quality of each structure: SAH cost, EPO, shape",
                         description="Build each structure and print its build time, nodes, "
@@ -290,12 +338,45 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--no-progress", action="store_true",
                    help="no progress bar (it is shown on stderr when that is a terminal)")
 
+    vf = sub.add_parser("viewfactor", help="view factors between groups of triangles",
+                        description="Monte Carlo view factors F[i, j] between the patches "
+                        "given by --groups (the share of what patch i emits diffusely that "
+                        "reaches patch j first), with a standard error per entry, written "
+                        "as CSV (rows and columns in group id order); prints the "
+                        "reciprocity (A_i F_ij = A_j F_ji) and closure (rows summing to 1 "
+                        "in a closed enclosure) checks, which are reported, not enforced.")
+    vf.add_argument("scene", nargs="?", default=DEFAULT_SCENE, metavar="SCENE", help=SCENE_HELP)
+    vf.add_argument("-o", "--output", default="viewfactors.csv", metavar="CSV",
+                    help="view factor matrix (default: viewfactors.csv)")
+    vf.add_argument("--stderr-out", default=None, metavar="CSV",
+                    help="standard errors (default: beside --output, NAME.stderr.csv)")
+    _add_patch_options(vf, _default_samples(), "samples per entry: rays from each patch "
+                       "(rays) or point pairs per pair of patches (area); with "
+                       f"--target-stderr, the most (default: {_default_samples():,})", True,
+                       GROUPS_FILE_HELP)
+    vf.add_argument("--target-stderr", type=_positive_cost, default=None, metavar="X",
+                    help="add samples until every standard error is below X (or --samples "
+                    "is reached)")
+    vf.add_argument("--method", choices=["rays", "area"], default="rays",
+                    help="rays (default): cosine-distributed rays, robust everywhere; area: "
+                    "point pairs, more precise for separated patches, unreliable for "
+                    "patches sharing an edge")
+    vf.add_argument("--threads", type=_count, default=0, metavar="N",
+                    help="threads for build and queries (default: 0 = all cores)")
+
     info.set_defaults(run=_cmd_info)
     r.set_defaults(run=_cmd_render)
     st.set_defaults(run=_cmd_stats)
     b.set_defaults(run=_cmd_bench)
     c.set_defaults(run=_cmd_plot_cost)
+    vf.set_defaults(run=_cmd_viewfactor)
     return p
+
+
+def _default_samples() -> int:
+    from .viewfactor import DEFAULT_SAMPLES
+
+    return DEFAULT_SAMPLES
 
 
 def _load(path):
@@ -330,12 +411,73 @@ def _cmd_render(args) -> int:
     scene = build(mesh, structure=args.structure, threads=args.threads)
     build_s = time.perf_counter() - start
     w, h = args.size
-    res = render_timed(scene, w, h, viewpoint)
+    values = _patch_radiosity(args, scene, viewpoint) if args.mode == "radiosity" else None
+    res = render_timed(scene, w, h, viewpoint, mode=args.mode, triangle_values=values)
     save_png(res.image, args.output)
     print(f"{args.output}: {w}x{h}, {scene.structure}, {mesh.triangle_count:,} triangles; "
           f"build {build_s:.3f} s; {res.rays:,} rays in {res.seconds:.3f} s = "
           f"{res.rays / max(res.seconds, 1e-9) / 1e6:.2f} MRays/s")
     return 0
+
+
+def _patch_radiosity(args, scene, viewpoint):
+    """Each triangle's patch radiosity for render --mode radiosity; prints what it solved."""
+    from .camera import make_camera
+    from .radiosity import light_patches
+    from .rays import light_position
+    from .viewfactor import grid_patches, read_groups
+
+    mesh = scene.mesh
+    groups = read_groups(args.groups) if args.groups else grid_patches(mesh, args.patch_grid)
+    emission = light = None
+    if args.emission:
+        from .viewfactor import read_values
+
+        emission = read_values(args.emission, "emission")
+    else:
+        w, h = args.size
+        light = light_position(mesh.bounds, make_camera(mesh.bounds, w, h, viewpoint))
+    lit = light_patches(scene, groups, emission=emission, light=light,
+                        reflectance=args.reflectance, samples=args.samples,
+                        two_sided=args.two_sided, seed=args.seed,
+                        progress=sys.stderr.isatty() and not args.no_progress)
+    vf, result = lit.view_factors, lit.radiosity
+    print(f"radiosity: {len(vf.labels):,} patches, view factors from {vf.samples:,} rays per "
+          f"patch in {vf.seconds:.2f} s, {result.iterations} Gauss-Seidel sweeps")
+    return lit.triangle_values
+
+
+def _cmd_viewfactor(args) -> int:
+    from .api import build
+    from .viewfactor import read_groups, view_factors
+
+    groups = read_groups(args.groups)
+    mesh = _load(args.scene)
+    scene = build(mesh, threads=args.threads)
+    vf = view_factors(scene, groups, samples=args.samples, target_stderr=args.target_stderr,
+                      method=args.method, two_sided=args.two_sided, seed=args.seed,
+                      progress=sys.stderr.isatty() and not args.no_progress)
+    stderr_path = args.stderr_out or _beside(args.output, "stderr")
+    header = (f"groups (rows: from, columns: to): {' '.join(map(str, vf.labels))}; "
+              f"method {vf.method}, {vf.samples} samples per entry, "
+              f"{'two' if vf.two_sided else 'one'}-sided, seed {args.seed}")
+    import numpy as np
+
+    np.savetxt(args.output, vf.F, fmt="%.8g", delimiter=",", header=f"view factors; {header}")
+    np.savetxt(stderr_path, vf.stderr, fmt="%.3g", delimiter=",",
+               header=f"standard errors of the view factors in {os.path.basename(args.output)}"
+               f"; {header}")
+    print(f"{args.output}: {len(vf.labels)} x {len(vf.labels)} view factors, {vf.method}, "
+          f"{vf.samples:,} samples per entry, {vf.seconds:.2f} s; largest standard error "
+          f"{vf.stderr.max():.2e} ({stderr_path})")
+    print(vf.format_checks())
+    return 0
+
+
+def _beside(path: str, tag: str) -> str:
+    """NAME.csv -> NAME.tag.csv (NAME.tag when there is no extension)."""
+    stem, ext = os.path.splitext(path)
+    return f"{stem}.{tag}{ext}"
 
 
 def _write_json(path, result) -> None:

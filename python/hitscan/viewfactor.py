@@ -31,6 +31,8 @@ from __future__ import annotations
 
 import math
 import numbers
+import os
+import sys
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -142,12 +144,12 @@ def make_patches(mesh, groups: Any, where: str = "view_factors()") -> Patches:
         if ids.ndim != 1:
             raise HitscanError(f"{where}: groups has shape {ids.shape}; expected ({t},), one "
                                "group id per triangle, or a list of lists of triangle indices")
-        if ids.dtype.kind not in "iu":
-            raise HitscanError(f"{where}: groups has dtype {ids.dtype}; expected integer "
-                               "group ids")
         if len(ids) != t:
             raise HitscanError(f"{where}: groups has {len(ids)} entries but the mesh has {t} "
                                "triangles; expected one group id per triangle")
+        if ids.dtype.kind not in "iu":
+            raise HitscanError(f"{where}: groups has dtype {ids.dtype}; expected integer "
+                               "group ids")
         ids = ids.astype(np.int64)
         if (ids < -1).any():
             k = int(np.argmax(ids < -1))
@@ -201,9 +203,13 @@ def read_groups(path) -> np.ndarray:
     return _read_numbers(path, "groups", int)
 
 
-def _read_numbers(path, what: str, kind) -> np.ndarray:
-    import os
+def read_values(path, what: str = "values") -> np.ndarray:
+    """One number per patch (e.g. emission) from a file in read_groups' formats; what names
+    the file in error messages."""
+    return _read_numbers(path, what, float)
 
+
+def _read_numbers(path, what: str, kind) -> np.ndarray:
     where = f"{what} file {os.fspath(path)!r}"
     if str(path).endswith(".npy"):
         try:
@@ -585,7 +591,6 @@ def view_factors(mesh: Any, groups: Any, *, samples: int = DEFAULT_SAMPLES,
     goal = samples if target_stderr is None else min(samples, TARGET_FIRST_ROUND)
 
     from tqdm import tqdm
-    import sys
 
     bar = tqdm(total=goal, desc="view factors", unit="samples", file=sys.stderr,
                disable=not progress, leave=False)
