@@ -106,6 +106,7 @@ def solve_radiosity(F: Any, emission: Any, reflectance: Any, *, method: str = "g
                            f"expected ({p},) or ({p}, C), one row per patch")
     _check_range(where, "emission", e, e < 0, ">= 0")
     rho = _values(where, "reflectance", reflectance)
+    _check_range(where, "reflectance", rho, (rho < 0) | (rho >= 1), "0 <= reflectance < 1")
     if rho.ndim == 1 and e.ndim == 2 and rho.shape == (p,):
         rho = rho[:, None]
     try:
@@ -113,7 +114,6 @@ def solve_radiosity(F: Any, emission: Any, reflectance: Any, *, method: str = "g
     except ValueError:
         raise HitscanError(f"{where}: reflectance has shape {rho.shape}; expected a scalar, "
                            f"({p},) or {e.shape} like the emission") from None
-    _check_range(where, "reflectance", rho, (rho < 0) | (rho >= 1), "0 <= reflectance < 1")
     if method not in METHODS:
         raise HitscanError(f"{where}: method = {method!r}; expected one of {', '.join(METHODS)}")
     if isinstance(tol, bool) or not isinstance(tol, numbers.Real) or not tol > 0:
