@@ -13,6 +13,7 @@ import math
 import os
 import sys
 import time
+import warnings
 
 DEFAULT_SCENE = "bunny"
 SCENE_HELP = 'mesh file (PLY, OBJ, GLB, STL, OFF, ...); "bunny" (the default) is the bundled bunny'
@@ -454,9 +455,14 @@ def _cmd_viewfactor(args) -> int:
     groups = read_groups(args.groups)
     mesh = _load(args.scene)
     scene = build(mesh, threads=args.threads)
-    vf = view_factors(scene, groups, samples=args.samples, target_stderr=args.target_stderr,
-                      method=args.method, two_sided=args.two_sided, seed=args.seed,
-                      progress=sys.stderr.isatty() and not args.no_progress)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        vf = view_factors(scene, groups, samples=args.samples,
+                          target_stderr=args.target_stderr, method=args.method,
+                          two_sided=args.two_sided, seed=args.seed,
+                          progress=sys.stderr.isatty() and not args.no_progress)
+    for w in caught:
+        print(f"hitscan: warning: {w.message}", file=sys.stderr)
     stderr_path = args.stderr_out or _beside(args.output, "stderr")
     header = (f"groups (rows: from, columns: to): {' '.join(map(str, vf.labels))}; "
               f"method {vf.method}, {vf.samples} samples per entry, "

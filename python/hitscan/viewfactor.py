@@ -34,6 +34,7 @@ import numbers
 import os
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -467,6 +468,20 @@ def _area_round(scene, sampler, patches, n, rng, two_sided, offset, threads, sum
     sums.count += n
 
 
+def _touching_patches(mesh, patches: Patches):
+    """Two patches sharing a vertex position, or None."""
+    inside = patches.triangle_patch >= 0
+    _, position = np.unique(np.asarray(mesh.vertices), axis=0, return_inverse=True)
+    corner = position.reshape(-1)[np.asarray(mesh.faces)[inside]].reshape(-1)
+    owner = np.repeat(patches.triangle_patch[inside], 3)
+    pairs = np.unique(np.stack([corner, owner], axis=1), axis=0)
+    shared = np.flatnonzero(np.bincount(pairs[:, 0])[pairs[:, 0]] > 1)
+    if len(shared) == 0:
+        return None
+    vertex = pairs[shared[0], 0]
+    return tuple(pairs[pairs[:, 0] == vertex, 1][:2])
+
+
 # --------------------------------------------------------------------------- the result
 
 @dataclass(frozen=True)
@@ -578,6 +593,15 @@ def view_factors(mesh: Any, groups: Any, *, samples: int = DEFAULT_SAMPLES,
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
         raise HitscanError(f"{where}: seed = {seed!r}; expected an integer")
     two_sided = bool(two_sided)
+
+    if method == "area":
+        touching = _touching_patches(mesh, patches)
+        if touching is not None:
+            a, b = (int(patches.labels[p]) for p in touching)
+            warnings.warn(f"{where}: method='area' with patches that touch (groups {a} and {b} "
+                          "share a vertex): near the contact the kernel grows as 1/r^2, the "
+                          "error is heavy-tailed and its standard error too small there; "
+                          "method='rays' has no such limit", stacklevel=2)
 
     start = time.perf_counter()
     rng = np.random.default_rng(int(seed))

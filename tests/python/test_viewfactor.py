@@ -3,6 +3,7 @@ default budget), reciprocity and closure, occlusion, one- and two-sided patches,
 the target error, and the `hitscan viewfactor` command."""
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -58,6 +59,16 @@ def test_analytic_small_budget(name, seed, built):
     result = hitscan.view_factors(scene, case.groups, samples=1 << 14, seed=seed)
     assert_within(result, case, 3)
     assert result.stderr[case.main] < 5e-3
+
+
+def test_area_method_warns_on_touching_patches(built):
+    case, scene = built["perpendicular_rectangles"]
+    with pytest.warns(UserWarning, match="groups 0 and 1 share a vertex"):
+        hitscan.view_factors(scene, case.groups, samples=64, method="area")
+    case, scene = built["parallel_rectangles"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        hitscan.view_factors(scene, case.groups, samples=64, method="area")
 
 
 def test_exact_formulas():
@@ -287,7 +298,10 @@ def test_cli_viewfactor_options(box_files, tmp_path, capsys):
     capsys.readouterr()
     assert main(["viewfactor", str(scene), "--groups", str(npy), "-o", str(tmp_path / "b.csv"),
                  "--method", "area", "--samples", "2048"]) == 0
-    assert "area, 2,048 samples per entry" in capsys.readouterr().out
+    captured = capsys.readouterr()
+    assert "area, 2,048 samples per entry" in captured.out
+    assert captured.err.startswith("hitscan: warning: view_factors(): method='area' with "
+                                   "patches that touch")
 
 
 @pytest.mark.parametrize("content,message", [
