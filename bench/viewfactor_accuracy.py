@@ -23,6 +23,7 @@ import os
 import platform
 import sys
 import time
+import warnings
 
 import numpy as np
 
@@ -85,6 +86,17 @@ def seeds_table(cases, n, seeds, methods, out):
     out("")
 
 
+def _patch_matrix(case, per_triangle, area):
+    """Patch view factors from a triangle-to-triangle matrix (area-weighted sums)."""
+    p = len(case.exact)
+    out = np.zeros((p, p))
+    for i in range(p):
+        for j in range(p):
+            src, dst = case.groups == i, case.groups == j
+            out[i, j] = (area[src, None] * per_triangle[np.ix_(src, dst)]).sum() / area[src].sum()
+    return out
+
+
 def pyviewfactor_table(cases, out):
     try:
         import pyvista as pv
@@ -93,42 +105,42 @@ def pyviewfactor_table(cases, out):
         out(f"pyviewfactor: not available ({exc}); pip install pyviewfactor pyvista")
         return
     out(f"pyviewfactor {getattr(pvf, '__version__', '?')} (pyvista {pv.__version__}) on the "
-        "same meshes, F[i, j] of the main entry; hitscan at the default budget "
-        f"({DEFAULT_SAMPLES:,} rays per patch, seed 1) beside it. 'polygons': the two patches "
-        "as one polygon each (compute_viewfactor, no obstruction test); 'triangles': "
-        "compute_viewfactor_matrix over every triangle (its visibility and obstruction tests "
-        "included), summed into patches. The first call of each includes Numba compilation, "
-        "so each is timed on a second call.")
-    out(f"{'case':26s} {'exact':>9s} {'hitscan':>9s} {'error':>10s} {'s':>6s} "
-        f"{'pvf polygons':>12s} {'error':>10s} {'s':>7s} {'pvf triangles':>13s} "
-        f"{'error':>10s} {'s':>7s}")
+        "same meshes; hitscan at the default budget "
+        f"({DEFAULT_SAMPLES:,} rays per patch, seed 1) beside it. main: F[i, j] of the main "
+        "entry; max err: the largest |error| over every exactly known entry. 'polygons': the "
+        "two patches as one polygon each (compute_viewfactor: semi-analytic, no obstruction "
+        "test); 'triangles': compute_viewfactor_matrix over every triangle with the mesh "
+        "itself as obstacle (whole triangle pairs are kept or dropped by its obstruction "
+        "test), summed into patches. Each pyviewfactor figure is timed on a second call (the "
+        "first compiles its Numba kernels).")
+    out(f"{'case':34s} {'exact':>9s} | {'hitscan':>9s} {'max err':>9s} {'s':>6s} | "
+        f"{'polygons':>9s} {'error':>9s} {'s':>7s} | {'triangles':>9s} {'max err':>9s} "
+        f"{'s':>7s}")
     for case, scene in cases:
         i, j = case.main
         exact = case.exact[i, j]
         r, t_hs = timed(lambda: hitscan.view_factors(scene, case.groups, seed=1))
-        row = (f"{case.name:26s} {exact:9.6f} {r.F[i, j]:9.6f} {r.F[i, j] - exact:+10.2e} "
-               f"{t_hs:6.2f} ")
+        row = (f"{case.name:34s} {exact:9.6f} | {r.F[i, j]:9.6f} "
+               f"{np.abs(r.F - case.exact).max():9.2e} {t_hs:6.2f} | ")
         if case.polygons:
             cells = [pv.PolyData(np.asarray(p, float), [len(p), *range(len(p))])
                      for p in case.polygons]
-            ids = (0, 1) if case.main == (0, 1) else (1, 0)
-            pvf.compute_viewfactor(cells[ids[1]], cells[ids[0]])  # compile
             # compute_viewfactor(receiver, emitter) = F(emitter -> receiver).
-            value, t = timed(lambda: pvf.compute_viewfactor(cells[ids[1]], cells[ids[0]]))
-            row += f"{value:12.6f} {value - exact:+10.2e} {t:7.3f} "
+            pvf.compute_viewfactor(cells[j], cells[i])
+            value, t = timed(lambda: pvf.compute_viewfactor(cells[j], cells[i]))
+            row += f"{value:9.6f} {value - exact:+9.1e} {t:7.4f} | "
         else:
-            row += f"{'-':>12s} {'-':>10s} {'-':>7s} "
+            row += f"{'-':>9s} {'-':>9s} {'-':>7s} | "
         faces = np.asarray(case.mesh.faces)
         poly = pv.PolyData(np.asarray(case.mesh.vertices, float),
                            np.hstack([np.full((len(faces), 1), 3), faces]).ravel())
-        if len(faces) <= 64:
-            pvf.compute_viewfactor_matrix(poly)  # compile
-        M, t = timed(lambda: pvf.compute_viewfactor_matrix(poly))
-        M = np.asarray(M).T  # pyviewfactor's F[a, b] is F(b -> a)
+        if len(faces) <= 256:  # compile on a small mesh; the big ones are timed once
+            pvf.compute_viewfactor_matrix(poly, obstacles=[poly])
+        per_triangle, t = timed(lambda: pvf.compute_viewfactor_matrix(poly, obstacles=[poly]))
         area = np.asarray(poly.compute_cell_sizes(length=False, volume=False)["Area"])
-        src, dst = case.groups == i, case.groups == j
-        value = float((area[src, None] * M[np.ix_(src, dst)]).sum() / area[src].sum())
-        row += f"{value:13.6f} {value - exact:+10.2e} {t:7.2f}"
+        # pyviewfactor's F[a, b] is F(b -> a).
+        F = _patch_matrix(case, np.asarray(per_triangle).T, area)
+        row += f"{F[i, j]:9.6f} {np.abs(F - case.exact).max():9.2e} {t:7.2f}"
         out(row)
     out("")
 
@@ -150,6 +162,8 @@ def main(argv=None) -> int:
         print(text, flush=True)
         lines.append(text)
 
+    # method="area" warns on the touching patches: measuring that is the point here.
+    warnings.filterwarnings("ignore", message=".*method='area' with patches that touch")
     start = time.perf_counter()
     out(f"hitscan {hitscan.__version__} view factor accuracy, {time.strftime('%Y-%m-%d %H:%M')}"
         f"; {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
@@ -164,7 +178,8 @@ def main(argv=None) -> int:
     accuracy_table(cases, args.budgets, METHODS, out)
     seeds_table(cases, args.seed_budget, args.seeds, METHODS, out)
     if not args.no_peer:
-        pyviewfactor_table(cases, out)
+        split = viewfactor_cases.half_hidden_rectangles(split=True)
+        pyviewfactor_table(cases + [(split, hitscan.build(split.mesh))], out)
     out(f"total {time.perf_counter() - start:.0f} s")
     if args.output:
         with open(args.output, "w") as fh:

@@ -171,8 +171,8 @@ def point_light_irradiance(scene, groups: Any, light: Any, *, samples: int = 256
     per_call = max(1, (1 << 18) // samples)
     for first in range(0, len(patches), per_call):
         source = np.arange(first, min(first + per_call, len(patches)))
-        x, n, _ = sampler.stratified(source, samples, rng)
-        x, n = x.reshape(-1, 3), n.reshape(-1, 3)
+        x, k = sampler.stratified(source, samples, rng)
+        n = sampler.normal[k]
         d = position - x
         d2 = np.sum(d * d, axis=1)
         cos = np.sum(n * d, axis=1) / np.sqrt(np.maximum(d2, 1e-300))

@@ -106,10 +106,8 @@ def _cosine_directions(normals: np.ndarray, rng: np.random.Generator) -> np.ndar
     return cosine_directions(normals, rng.random(len(normals)), rng.random(len(normals)))
 
 
-def cosine_directions(normals: np.ndarray, u1: np.ndarray, u2: np.ndarray) -> np.ndarray:
-    """Cosine-weighted unit directions about each unit normal (Malley's method: uniform points
-    on the unit disc, lifted to the hemisphere) from numbers u1, u2 in [0, 1): stratified
-    inputs give stratified directions."""
+def orthonormal_basis(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors t, s completing each unit normal n to a right-handed frame (t, s, n)."""
     n = normals
     # Branchless orthonormal basis (Duff et al. 2017), fine for any unit n.
     sign = np.where(n[:, 2] >= 0, 1.0, -1.0)
@@ -117,9 +115,22 @@ def cosine_directions(normals: np.ndarray, u1: np.ndarray, u2: np.ndarray) -> np
     b = n[:, 0] * n[:, 1] * a
     t = np.stack([1 + sign * n[:, 0] ** 2 * a, sign * b, -sign * n[:, 0]], axis=1)
     s = np.stack([b, sign + n[:, 1] ** 2 * a, -n[:, 1]], axis=1)
+    return t, s
+
+
+def cosine_directions(normals: np.ndarray, u1: np.ndarray, u2: np.ndarray,
+                      basis: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """Cosine-weighted unit directions about each unit normal (Malley's method: uniform points
+    on the unit disc, lifted to the hemisphere) from numbers u1, u2 in [0, 1): stratified
+    inputs give stratified directions. basis: orthonormal_basis(normals), when the caller
+    has it already (e.g. gathered from per-triangle frames)."""
+    t, s = orthonormal_basis(normals) if basis is None else basis
     r, phi = np.sqrt(u1), 2 * np.pi * u2
     z = np.sqrt(np.maximum(0.0, 1 - u1))
-    return (r * np.cos(phi))[:, None] * t + (r * np.sin(phi))[:, None] * s + z[:, None] * n
+    d = (r * np.cos(phi))[:, None] * t  # summed in place, in the order of the plain expression
+    d += (r * np.sin(phi))[:, None] * s
+    d += z[:, None] * normals
+    return d
 
 
 def random_rays(bounds, count: int, seed: int = RANDOM_SEED) -> RaySet:

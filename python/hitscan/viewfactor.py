@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from ._core import HitscanError
-from .rays import cosine_directions, face_normals
+from .rays import cosine_directions, face_normals, orthonormal_basis
 
 METHODS = ("rays", "area")
 
@@ -284,9 +284,8 @@ def stratified_square(rows: int, n: int, rng: np.random.Generator) -> np.ndarray
 
 
 class PatchSampler:
-    """Area-uniform points on patches: a number in [0, 1) picks a triangle of the patch
-    through the cumulative areas and a position inside it, a second one the rest of the
-    square-root warp, so that stratified numbers give stratified points."""
+    """Stratified, area-uniform points on patches (see stratified()), from the triangles of
+    every patch laid end to end by cumulative area; zero-area triangles are left out."""
 
     def __init__(self, mesh, patches: Patches):
         area = _triangle_areas(mesh)
@@ -308,17 +307,20 @@ class PatchSampler:
         self.e1 = v[f[:, 1]] - self.v0
         self.e2 = v[f[:, 2]] - self.v0
         self.normal = face_normals(mesh, order)
+        self.basis = orthonormal_basis(self.normal)
         self.patch_start = self.start[self.first]
         self.patch_area = patches.areas
 
     def stratified(self, patch: np.ndarray, n: int, rng: np.random.Generator,
                    shuffle: bool = False):
-        """n stratified points on each patch of patch (m,): (m, n, 3) points, their
-        triangles' unit normals, and triangle ids; shuffle=True puts each row in random
-        order, so that pairing it with another row's points pairs them at random. Each patch's triangles get their share of the n
-        points by area (a stratified draw along the cumulative areas), and each triangle's
-        points a jittered grid of as many cells, mapped by the square-root warp: the whole
-        estimate is unbiased, and smooth integrands vary little between strata."""
+        """n stratified points on each patch of patch (m,): (m * n, 3) points, row after
+        row, and (m * n,) k, their triangles as indices into this sampler's arrays
+        (normal[k], basis[0][k], basis[1][k]; triangle[k] is the mesh's id). shuffle=True
+        puts each row in random order, so that pairing it with another row's points pairs
+        them at random. Each patch's triangles get their share of the n points by area (a
+        stratified draw along the cumulative areas), and each triangle's points a jittered
+        grid of as many cells, mapped by the square-root warp: the estimate is unbiased,
+        and smooth integrands vary little between strata."""
         m = len(patch)
         rows = np.repeat(patch, n)
         t = (np.arange(n) + rng.random((m, n))).reshape(-1) / n
@@ -329,24 +331,32 @@ class PatchSampler:
         block = np.arange(m).repeat(n) * len(self.area) + k
         starts = np.flatnonzero(np.r_[True, block[1:] != block[:-1]])
         size = np.diff(np.r_[starts, len(block)])
-        first = np.repeat(starts, size)
-        count = np.repeat(size, size)
-        rank = np.arange(len(block)) - first
+        rank = np.arange(len(block)) - np.repeat(starts, size)
         # The triangle's grid: its cells in row-major order, stratified along that order.
-        cols = np.ceil(np.sqrt(count)).astype(np.int64)
-        height = -(-count // cols)
-        cell = ((rank + rng.random(len(rank))) / count * cols * height).astype(np.int64)
-        cell = np.minimum(cell, cols * height - 1)
+        block_cols = np.ceil(np.sqrt(size)).astype(np.int64)
+        block_cells = block_cols * -(-size // block_cols)
+        cols = np.repeat(block_cols, size)
+        cells = np.repeat(block_cells, size)
+        cell = ((rank + rng.random(len(rank))) * (cells / np.repeat(size, size))).astype(np.int64)
+        cell = np.minimum(cell, cells - 1)
         a = (cell % cols + rng.random(len(cell))) / cols
-        b = (cell // cols + rng.random(len(cell))) / height
-        root = np.sqrt(a)[:, None]
-        p = self.v0[k] + root * (1 - b)[:, None] * self.e1[k] + root * b[:, None] * self.e2[k]
+        b = (cell // cols + rng.random(len(cell))) * (cols / cells)
+        # Square-root warp, p = v0 + sqrt(a) (1 - b) e1 + sqrt(a) b e2, written in place
+        # (gathers by np.take: a third of the time of this line as plain expressions).
+        w2 = np.sqrt(a)
+        w1 = w2 * (1 - b)
+        w2 *= b
+        p = np.take(self.e1, k, axis=0)
+        p *= w1[:, None]
+        along = np.take(self.e2, k, axis=0)
+        along *= w2[:, None]
+        p += along
+        p += np.take(self.v0, k, axis=0)
         if shuffle:
             order = rng.permuted(np.broadcast_to(np.arange(n), (m, n)), axis=1)
             order = (order + np.arange(m)[:, None] * n).reshape(-1)
             k, p = k[order], p[order]
-        return (p.reshape(m, n, 3), self.normal[k].reshape(m, n, 3),
-                self.triangle[k].reshape(m, n))
+        return p, k
 
 
 def surface_offset(mesh) -> float:
@@ -389,10 +399,12 @@ def _ray_round(scene, sampler, patch_of, normals, patches, n, rng, two_sided, of
     for first in range(0, p_count, per_call):
         source = np.arange(first, min(first + per_call, p_count))
         rows = np.repeat(source, n)
-        points, normal, _ = sampler.stratified(source, n, rng)
-        points, normal = points.reshape(-1, 3), normal.reshape(-1, 3)
+        points, k = sampler.stratified(source, n, rng)
+        normal = np.take(sampler.normal, k, axis=0)
         u = stratified_square(len(source), n, rng).reshape(-1, 2)
-        d = cosine_directions(normal, u[:, 0], u[:, 1])
+        d = cosine_directions(normal, u[:, 0], u[:, 1],
+                              basis=(np.take(sampler.basis[0], k, axis=0),
+                                     np.take(sampler.basis[1], k, axis=0)))
         hit = _first_patch(scene, points + offset * normal, d, patch_of, normals, two_sided,
                            threads)
         values = [hit]
@@ -441,9 +453,9 @@ def _area_round(scene, sampler, patches, n, rng, two_sided, offset, threads, sum
     for first in range(0, len(pairs), per_call):
         pair = pairs[first:first + per_call]
         i, j = np.divmod(pair, p_count)
-        x, nx, tx = sampler.stratified(i, n, rng)
-        y, ny, ty = sampler.stratified(j, n, rng, shuffle=True)
-        x, nx, y, ny = (a.reshape(-1, 3) for a in (x, nx, y, ny))
+        x, kx = sampler.stratified(i, n, rng)
+        y, ky = sampler.stratified(j, n, rng, shuffle=True)
+        nx, ny = np.take(sampler.normal, kx, axis=0), np.take(sampler.normal, ky, axis=0)
         d = y - x
         r2 = np.sum(d * d, axis=1)
         cos_x = np.sum(nx * d, axis=1)   # times r
@@ -452,7 +464,7 @@ def _area_round(scene, sampler, patches, n, rng, two_sided, offset, threads, sum
             facing = (r2 > 0) & (cos_x != 0) & (cos_y != 0)
         else:
             facing = (r2 > 0) & (cos_x > 0) & (cos_y > 0)
-        facing &= tx.reshape(-1) != ty.reshape(-1)  # a flat triangle cannot see itself
+        facing &= kx != ky  # a flat triangle cannot see itself
         value = np.zeros(len(d))
         f = np.flatnonzero(facing)
         kernel = np.abs(cos_x[f] * cos_y[f]) / (np.pi * r2[f] ** 2)

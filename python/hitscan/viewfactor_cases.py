@@ -114,21 +114,29 @@ def nested_spheres(radius_inner: float = 0.5, radius_outer: float = 1.0,
                 f"{(radius_inner / radius_outer) ** 2:.6f})")
 
 
-def half_hidden_rectangles(size: float = 1.0, distance: float = 1.0) -> Case:
+def half_hidden_rectangles(size: float = 1.0, distance: float = 1.0,
+                           split: bool = False) -> Case:
     """A square below a 2 x 1 rectangle; a wall (in no patch) rising from the square's edge to
     the rectangle's middle hides exactly the half not above the square, so F(square,
-    rectangle) is that of two opposite squares."""
+    rectangle) is that of two opposite squares. The rectangle's two triangles straddle the
+    shadow's edge, unless split=True cuts it there into two squares (so that every triangle
+    pair is either wholly seen or wholly hidden)."""
     s, h = size, distance
     square = np.array([[-s, 0, 0], [0, 0, 0], [0, s, 0], [-s, s, 0]], np.float64)
-    left = np.array([[-s, s, h], [0, s, h], [0, 0, h], [-s, 0, h]], np.float64)
-    right = left + [s, 0.0, 0.0]
     wall = np.array([[0, 0, 0], [0, s, 0], [0, s, h], [0, 0, h]], np.float64)
+    if split:
+        left = np.array([[-s, s, h], [0, s, h], [0, 0, h], [-s, 0, h]], np.float64)
+        receiver = _quad(*left) + _quad(*(left + [s, 0.0, 0.0]))
+    else:
+        receiver = _quad(*np.array([[-s, s, h], [s, s, h], [s, 0, h], [-s, 0, h]], np.float64))
     f = exact_parallel_rectangles(s, s, h)
-    tris = _quad(*square) + _quad(*left) + _quad(*right) + _quad(*wall)
-    return Case("half hidden rectangles", _mesh(tris), np.array([0, 0, 1, 1, 1, 1, -1, -1]),
+    tris = _quad(*square) + receiver + _quad(*wall)
+    groups = np.array([0, 0] + [1] * len(receiver) + [-1, -1])
+    return Case("half hidden rectangles" + " (split)" * split, _mesh(tris), groups,
                 _two_patch_exact(f, s * s, 2 * s * s), (0, 1),
                 f"{s:g} x {s:g} square to a {2 * s:g} x {s:g} rectangle {h:g} above, a wall "
-                "over the square's edge")
+                f"over the square's edge; the rectangle {'cut' if split else 'not cut'} "
+                "along the shadow's edge")
 
 
 def hidden_rectangles(size: float = 1.0, distance: float = 1.0) -> Case:

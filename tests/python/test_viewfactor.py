@@ -196,11 +196,13 @@ def test_sampler_is_area_uniform():
     patches = vf.make_patches(case.mesh, case.groups)
     sampler = vf.PatchSampler(case.mesh, patches)
     rng = np.random.default_rng(0)
-    points, normals, tri = sampler.stratified(np.array([0, 1]), 6000, rng)
-    counts = np.bincount(tri[0], minlength=12)
+    points, k = sampler.stratified(np.array([0, 1]), 6000, rng)
+    points, k = points.reshape(2, 6000, 3), k.reshape(2, 6000)
+    counts = np.bincount(sampler.triangle[k[0]], minlength=12)
     assert counts.max() - counts.min() <= 1 and counts.sum() == 6000
+    assert np.all(case.groups[sampler.triangle[k[1]]] == 1)
     assert np.allclose(points[0].mean(axis=0), [0, 0, 0], atol=0.02)
-    assert np.allclose(normals[1], [0, 0, -1])
+    assert np.allclose(sampler.normal[k[1]], [0, 0, -1])
     r = np.linalg.norm(points[0][:, :2], axis=1)
     # Area-uniform: the share within radius 1 is that circle's part of the 12-gon's area.
     assert np.mean(r < 1.0) == pytest.approx(math.pi / (6 * 4 * math.sin(math.pi / 6)),
