@@ -367,13 +367,13 @@ def surface_offset(mesh) -> float:
 # --------------------------------------------------------------------------- estimators
 
 class _Sums:
-    """Running sums of the samples of every entry (and of every row's total)."""
+    """Running sums of the samples of every entry and of every row's total; all entries of a
+    row have had the same number of samples (count)."""
 
     def __init__(self, p: int):
-        self.count = np.zeros((p, p))
+        self.count = np.zeros(p)
         self.sum = np.zeros((p, p))
         self.squares = np.zeros((p, p))
-        self.row_count = np.zeros(p)
         self.row_sum = np.zeros(p)
         self.row_squares = np.zeros(p)
 
@@ -385,15 +385,16 @@ class _Sums:
         return mean, np.sqrt(var / n)
 
     def estimate(self):
-        return self._stats(self.count, self.sum, self.squares)
+        return self._stats(self.count[:, None], self.sum, self.squares)
 
     def row_estimate(self):
-        return self._stats(self.row_count, self.row_sum, self.row_squares)
+        return self._stats(self.count, self.row_sum, self.row_squares)
 
 
 def _ray_round(scene, sampler, patch_of, normals, patches, n, rng, two_sided, offset, threads,
                sums: _Sums):
-    """n cosine-distributed rays (pairs of rays, two-sided) from every patch."""
+    """n cosine-distributed rays from every patch (two-sided: n pairs, one ray from each
+    face, the second the first mirrored through the surface)."""
     p_count = len(patches)
     per_call = max(1, BATCH // (n * (2 if two_sided else 1)))
     for first in range(0, p_count, per_call):
@@ -412,22 +413,25 @@ def _ray_round(scene, sampler, patch_of, normals, patches, n, rng, two_sided, of
             back = d - 2 * np.sum(d * normal, axis=1, keepdims=True) * normal
             values.append(_first_patch(scene, points - offset * normal, back, patch_of,
                                        normals, two_sided, threads))
-        total = np.zeros(p_count * p_count)
+        # Entry (source row r, patch j) of this call's block of rows is r * p_count + j.
+        local = rows - first
+        block = len(source) * p_count
+        total = np.zeros(block)
         for h in values:
             ok = h >= 0
-            total += np.bincount(rows[ok] * p_count + h[ok], minlength=p_count * p_count)
+            total += np.bincount(local[ok] * p_count + h[ok], minlength=block)
         squares = total.copy()
         row_value = sum((h >= 0).astype(np.float64) for h in values)
         if two_sided:  # a sample that sees j from both faces counts 2, its square 4
             same = (values[0] >= 0) & (values[0] == values[1])
-            squares += 2 * np.bincount(rows[same] * p_count + values[0][same],
-                                       minlength=p_count * p_count)
-        sums.sum += total.reshape(p_count, p_count)
-        sums.squares += squares.reshape(p_count, p_count)
+            squares += 2 * np.bincount(local[same] * p_count + values[0][same],
+                                       minlength=block)
+        sums.sum[source] += total.reshape(len(source), p_count)
+        sums.squares[source] += squares.reshape(len(source), p_count)
         sums.count[source] += n
-        sums.row_count[source] += n
-        sums.row_sum += np.bincount(rows, weights=row_value, minlength=p_count)
-        sums.row_squares += np.bincount(rows, weights=row_value ** 2, minlength=p_count)
+        sums.row_sum[source] += np.bincount(local, weights=row_value, minlength=len(source))
+        sums.row_squares[source] += np.bincount(local, weights=row_value ** 2,
+                                                minlength=len(source))
 
 
 def _first_patch(scene, origins, directions, patch_of, normals, two_sided, threads):
@@ -579,8 +583,9 @@ def view_factors(mesh: Any, groups: Any, *, samples: int = DEFAULT_SAMPLES,
     mesh: a hitscan.Scene (its mesh and structure are used) or anything hitscan.build takes.
     groups: one integer group id per triangle (-1 = in no patch; it still blocks the view),
         or a list of lists of triangle indices; see make_patches.
-    samples: samples per entry: rays from each patch (method="rays") or point pairs per
-        ordered pair of patches (method="area"). With target_stderr, the most per entry.
+    samples: samples per entry: rays from each patch (method="rays"; two-sided, a ray from
+        each face) or point pairs per ordered pair of patches (method="area"). With
+        target_stderr, the most per entry.
     target_stderr: add rounds of samples until every entry's standard error is below it (or
         samples is reached). An entry that no sample has reached yet reports 0.
     method: "rays" (default) or "area"; see the module's description.
