@@ -167,7 +167,8 @@ def main(argv=None) -> int:
     start = time.perf_counter()
     out(f"hitscan {hitscan.__version__} view factor accuracy, {time.strftime('%Y-%m-%d %H:%M')}"
         f"; {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-        f"Python {platform.python_version()}, numpy {np.__version__}")
+        f"Python {platform.python_version()}, numpy {np.__version__}; load average "
+        f"{os.getloadavg()[0]:.1f} at the start")
     cases = []
     for make in viewfactor_cases.ANALYTIC.values():
         case = make()
@@ -180,7 +181,8 @@ def main(argv=None) -> int:
     if not args.no_peer:
         split = viewfactor_cases.half_hidden_rectangles(split=True)
         pyviewfactor_table(cases + [(split, hitscan.build(split.mesh))], out)
-    out(f"total {time.perf_counter() - start:.0f} s")
+    out(f"total {time.perf_counter() - start:.0f} s; load average {os.getloadavg()[0]:.1f} "
+        "at the end (other work on the machine slows every figure alike)")
     if args.output:
         with open(args.output, "w") as fh:
             fh.write("\n".join(lines) + "\n")
