@@ -58,22 +58,28 @@ Traced trace(const Mesh& mesh, const RayBatchView& rays, const DacrtConfig& conf
   return t;
 }
 
-void expect_matches_naive(const Scene& scene, const Rays& rays, const DacrtConfig& config) {
+struct NamedConfig {
+  std::string name;
+  DacrtConfig config;
+};
+
+/// Closest and any hit of the recursion with each config against naive (computed once), with
+/// the rays' own intervals and with (0, inf).
+void expect_matches_naive(const Scene& scene, const Rays& rays,
+                          const std::vector<NamedConfig>& configs) {
   const Mesh mesh = scene.mesh();
   const Accel naive = Accel::build(mesh, {"naive"});
   const float t0 = 0.0f, t1 = inf;  // a view keeps references to them
   for (const RayBatchView& view : {rays.view(), rays.view(t0, t1)}) {
     const Hits expected = intersect(naive, view);
-    const Traced got = trace(mesh, view, config);
-    EXPECT_TRUE(hits_match(mesh, view, expected, got.hits));
-    EXPECT_TRUE(occluded_match(view, expected, got.blocked));
+    for (const NamedConfig& nc : configs) {
+      SCOPED_TRACE(nc.name);
+      const Traced got = trace(mesh, view, nc.config);
+      EXPECT_TRUE(hits_match(mesh, view, expected, got.hits));
+      EXPECT_TRUE(occluded_match(view, expected, got.blocked));
+    }
   }
 }
-
-struct NamedConfig {
-  std::string name;
-  DacrtConfig config;
-};
 
 std::vector<NamedConfig> extreme_configs() {
   std::vector<NamedConfig> out;
@@ -105,13 +111,18 @@ std::vector<NamedConfig> extreme_configs() {
   return out;
 }
 
+/// Every k-th ray: sanitizer builds run the recursion some 20x slower.
+Rays every(const Rays& rays, std::size_t k) {
+  Rays out;
+  for (std::size_t i = 0; i < rays.size(); i += k)
+    out.add(rays.origin(i), rays.direction(i), rays.tmin[i], rays.tmax[i]);
+  return out;
+}
+
 TEST(Dacrt, ExtremeSettingsAgreeWithNaive) {
   for (const Case& c : generator_cases()) {
     SCOPED_TRACE(c.scene.name);
-    for (const NamedConfig& nc : extreme_configs()) {
-      SCOPED_TRACE(nc.name);
-      expect_matches_naive(c.scene, c.rays, nc.config);
-    }
+    expect_matches_naive(c.scene, every(c.rays, slow_build ? 8 : 1), extreme_configs());
   }
 }
 
@@ -142,10 +153,7 @@ TEST(Dacrt, TrianglesAndRaysInSplitPlanes) {
       rays.add({float(1 + a % 8), u, -1}, {0, 0.3f, 1});  // inside the plane x = 1 + a % 8
       rays.add({u, float(1 + b % 8), -1}, {0.7f, 0, 1});  // inside y = 1 + b % 8
     }
-  for (const NamedConfig& nc : extreme_configs()) {
-    SCOPED_TRACE(nc.name);
-    expect_matches_naive(s, rays, nc.config);
-  }
+  expect_matches_naive(s, rays, extreme_configs());
 }
 
 // A wall in front of a dense soup: every ray hits the wall first, so the cells behind it,
