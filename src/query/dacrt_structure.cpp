@@ -18,7 +18,7 @@ constexpr std::size_t max_batch_rays = std::size_t(1) << 18;
 /// The fewest rays per work item (all of them in smaller batches).
 constexpr std::size_t min_batch_rays = 16384;
 
-class DacrtStructure final : public Structure {
+class DacrtStructure final : public PolicyStructure<DacrtStructure> {
  public:
   DacrtStructure(const Mesh& mesh, const BuildOptions& options, bool ray_sampling)
       : tris_(make_triangles(mesh)) {
@@ -31,16 +31,6 @@ class DacrtStructure final : public Structure {
       if (!mesh.is_degenerate(i)) refs_.push_back({boxes[i], i}), bounds_.extend(boxes[i]);
   }
 
-  void intersect(const RayBatchView& rays, std::size_t begin, std::size_t end,
-                 const HitBatchView& hits, const CounterBatchView* counters) const override {
-    if (counters) run<ClosestHit, RayCounters>(rays, begin, end, hits, nullptr, counters);
-    else run<ClosestHit, NoCounters>(rays, begin, end, hits, nullptr, nullptr);
-  }
-  void occluded(const RayBatchView& rays, std::size_t begin, std::size_t end, std::uint8_t* out,
-                const CounterBatchView* counters) const override {
-    if (counters) run<AnyHit, RayCounters>(rays, begin, end, {}, out, counters);
-    else run<AnyHit, NoCounters>(rays, begin, end, {}, out, nullptr);
-  }
   // Large items: the recursion's top levels cost a pass over every triangle per item,
   // whatever its number of rays (on Sibenik, random rays trace 30% faster in items of 256k
   // rays than of 64k, 3x faster than of 8k). Eight items still spread a batch over a few cores.
@@ -62,7 +52,7 @@ class DacrtStructure final : public Structure {
     s.extra["ray_samples"] = config_.ray_sampling ? double(config_.samples) : 0.0;
   }
 
- private:
+  /// Traces rays [begin, end) in items of ray_grain rays, each through one recursion.
   template <typename Policy, typename Counters>
   void run(const RayBatchView& rays, std::size_t begin, std::size_t end, const HitBatchView& hits,
            std::uint8_t* out, const CounterBatchView* counters) const {
@@ -86,6 +76,7 @@ class DacrtStructure final : public Structure {
     }
   }
 
+ private:
   std::vector<Triangle> tris_;
   std::vector<DacrtRef> refs_;  // the non-degenerate triangles
   Aabb bounds_;

@@ -36,23 +36,37 @@ class Structure {
   virtual void fill_quality(AccelStats& /*stats*/, ThreadPool& /*pool*/) const {}
 };
 
-/// Adapter for structures that trace one ray at a time: Derived provides
-/// `template <class Policy, class Counters> void trace(RayQuery&, Counters&) const`.
+/// The four instances of a structure's queries, hit policy times counted or not, from one
+/// template: Derived provides `template <class Policy, class Counters> void run(rays, begin,
+/// end, hits, out, counters) const` (ClosestHit writes hits, AnyHit out). NoCounters compiles
+/// the counting away, so the uncounted queries pay nothing for it.
 template <typename Derived>
-class RayByRayStructure : public Structure {
+class PolicyStructure : public Structure {
  public:
   void intersect(const RayBatchView& rays, std::size_t begin, std::size_t end,
                  const HitBatchView& hits, const CounterBatchView* counters) const override {
-    if (counters) run<ClosestHit, RayCounters>(rays, begin, end, hits, nullptr, counters);
-    else run<ClosestHit, NoCounters>(rays, begin, end, hits, nullptr, nullptr);
+    if (counters)
+      self().template run<ClosestHit, RayCounters>(rays, begin, end, hits, nullptr, counters);
+    else
+      self().template run<ClosestHit, NoCounters>(rays, begin, end, hits, nullptr, nullptr);
   }
   void occluded(const RayBatchView& rays, std::size_t begin, std::size_t end, std::uint8_t* out,
                 const CounterBatchView* counters) const override {
-    if (counters) run<AnyHit, RayCounters>(rays, begin, end, {}, out, counters);
-    else run<AnyHit, NoCounters>(rays, begin, end, {}, out, nullptr);
+    if (counters)
+      self().template run<AnyHit, RayCounters>(rays, begin, end, {}, out, counters);
+    else
+      self().template run<AnyHit, NoCounters>(rays, begin, end, {}, out, nullptr);
   }
 
  private:
+  const Derived& self() const { return static_cast<const Derived&>(*this); }
+};
+
+/// Adapter for structures that trace one ray at a time: Derived provides
+/// `template <class Policy, class Counters> void trace(RayQuery&, Counters&) const`.
+template <typename Derived>
+class RayByRayStructure : public PolicyStructure<RayByRayStructure<Derived>> {
+ public:
   template <typename Policy, typename Counters>
   void run(const RayBatchView& rays, std::size_t begin, std::size_t end, const HitBatchView& hits,
            std::uint8_t* out, const CounterBatchView* counters) const {

@@ -267,8 +267,9 @@ class DacrtTracer {
         split_cell(box, axis, plane, lo_half, hi_half);
         p_left = lo_half.half_area() / area, p_right = hi_half.half_area() / area;
       }
-      const float cost = config_.traversal_cost * (p_left + p_right) +
-                         config_.intersection_cost * (p_left * float(left) + p_right * float(right));
+      const float tests = p_left * float(left) + p_right * float(right);
+      const float cost =
+          config_.traversal_cost * (p_left + p_right) + config_.intersection_cost * tests;
       if (cost < best_cost) best_cost = cost, best = {axis, plane};
     }
     return best;

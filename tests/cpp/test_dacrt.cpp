@@ -1,8 +1,8 @@
 // dacrt beyond the generic suites (which run both registered variants against naive): the
 // recursion itself with extreme settings (split down to single pairs, never split, few or
-// many candidate planes, tiny ray samples, caps on depth and on stalled levels); triangles lying in the candidate
-// planes and rays running inside them; rays dropped from cells behind their closest hit;
-// batches large enough to be cut into several items.
+// many candidate planes, tiny ray samples, caps on depth and on stalled levels, always
+// split); triangles lying in the candidate planes and rays running inside them; rays dropped
+// from cells behind their closest hit; batches large enough to be cut into several items.
 #include <gtest/gtest.h>
 
 #include <cstdint>
