@@ -3,9 +3,9 @@
 // triangles are cut by an axis-aligned plane chosen by a cheap SAH over a few candidates; each
 // half keeps the triangles whose boxes reach it and the rays that cross its (tightened) box;
 // the halves are visited front to back for each group of rays that share the direction sign
-// on the split axis; and where rays x triangles is small, every pair is tested. The ray and
-// triangle index arrays are partitioned in place, so the only memory is one index per ray and
-// per triangle.
+// on the split axis; and where rays x triangles is small, every pair is tested. The ray index
+// array and a {box, id} array of the triangles are partitioned in place: the only memory is
+// one index per ray and 32 bytes per triangle, per batch.
 //
 // Ray sampling (Nabata, Iwasaki, Dobashi and Nishita 2013) replaces the SAH's area ratio, the
 // probability that a ray crossing the cell crosses a half, by the fraction of a small sample
