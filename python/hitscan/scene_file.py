@@ -315,7 +315,7 @@ class _Reader:
                 where += f": line {line}"
         key = _path_str(path)
         if value is not ...:
-            key += f" = {_show(value)}"
+            key = f"{key or 'the document'} = {_show(value)}"
         return HitscanError(f"{where}: {key}: {message}" if key else f"{where}: {message}")
 
     # -------------------------------------------------------- typed values

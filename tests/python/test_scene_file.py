@@ -539,6 +539,9 @@ def test_missing_scene_file_and_bad_sources(tmp_path):
         load_scene(tmp_path / "no_such.ply")
     with pytest.raises(hitscan.HitscanError, match="source is a int"):
         load_scene(3)
+    with pytest.raises(hitscan.HitscanError, match=r"^s.json: the document = \[1, 2\]: "
+                                                   "expected a table"):
+        parse_scene("[1, 2]", fmt="json", name="s.json")
     with pytest.raises(hitscan.HitscanError, match="fmt = 'yaml'"):
         parse_scene("", fmt="yaml")
 
