@@ -8,6 +8,7 @@
     seen = scene.visible(p, q)
     F, stderr = hitscan.view_factors(mesh, groups)      # between groups of triangles
     b = hitscan.solve_radiosity(F, emission, reflectance).radiosity
+    image = hitscan.render("cornell", mode="path", samples=64)   # (H, W, 3) uint8
 """
 
 from ._core import HitscanError, __version__
@@ -15,8 +16,11 @@ from . import camera, cost_model
 from .api import Hits, Mesh, Scene, TraversalCounters, build, kernels, presets, structures
 from .io import load
 from .radiosity import solve_radiosity
+from .renderer import render, render_timed, save_linear, save_png
+from .scene_file import SceneDescription, load_scene
 from .viewfactor import view_factors
 
 __all__ = ["HitscanError", "Hits", "Mesh", "Scene", "TraversalCounters", "build", "camera",
-           "cost_model", "kernels", "load", "presets", "solve_radiosity", "structures",
+           "cost_model", "kernels", "load", "load_scene", "presets", "render", "render_timed",
+           "save_linear", "save_png", "SceneDescription", "solve_radiosity", "structures",
            "view_factors", "__version__"]

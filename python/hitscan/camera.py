@@ -75,6 +75,20 @@ class Camera:
         o = np.tile(np.asarray(self.eye, np.float32), (len(d), 1))
         return o, d
 
+    def pixel_rays(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 3) float64 origins and unit directions through image-plane points x, y given in
+        pixels from the top-left corner (x + 0.5, y + 0.5 is a pixel's centre; add random
+        offsets in [0, 1) instead for antialiasing)."""
+        w, h = int(self.width), int(self.height)
+        forward, right, up = self.basis()
+        half_h = np.tan(np.radians(self.fov_y) / 2)
+        half_w = half_h * w / h
+        sx = (np.asarray(x, float) / w * 2 - 1) * half_w
+        sy = (1 - np.asarray(y, float) / h * 2) * half_h
+        d = forward + sx[:, None] * right + sy[:, None] * up
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        return np.broadcast_to(np.asarray(self.eye, float), d.shape), d
+
     def tiled_rays(self, tile: int = 4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """rays() reordered into tile x tile pixel blocks (row-major blocks, row-major inside;
         clipped at the right and bottom edges), with pixel[i] the row-major index of ray i:

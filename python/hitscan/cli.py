@@ -16,6 +16,8 @@ import time
 import warnings
 
 DEFAULT_SCENE = "bunny"
+#: render --mode radiosity: rays per patch for the view factors.
+RADIOSITY_SAMPLES = 4096
 SCENE_HELP = 'mesh file (PLY, OBJ, GLB, STL, OFF, ...); "bunny" (the default) is the bundled bunny'
 
 
@@ -90,15 +92,18 @@ def _reflectance(text: str) -> float:
 
 
 def _add_patch_options(p, samples: int, samples_help: str, groups_required: bool,
-                       groups_help: str):
-    """Options of the commands that compute view factors between groups of triangles."""
+                       groups_help: str, common: bool = True):
+    """Options of the commands that compute view factors between groups of triangles;
+    common=False leaves out --samples, --seed and --no-progress (render has its own)."""
     p.add_argument("--groups", required=groups_required, default=None, metavar="FILE",
                    help=groups_help)
-    p.add_argument("--samples", type=_positive, default=samples, metavar="N",
-                   help=samples_help)
     p.add_argument("--two-sided", action="store_true",
                    help="patches emit and receive on both faces (default: only on the front, "
                    "where the normal of counter-clockwise vertices points)")
+    if not common:
+        return
+    p.add_argument("--samples", type=_positive, default=samples, metavar="N",
+                   help=samples_help)
     p.add_argument("--seed", type=int, default=0, metavar="S",
                    help="random seed (default: 0); the same seed gives the same result")
     p.add_argument("--no-progress", action="store_true",
@@ -206,33 +211,64 @@ def _parser() -> argparse.ArgumentParser:
                           "and number of degenerate (zero-area) triangles.")
     info.add_argument("scene", nargs="?", default=DEFAULT_SCENE, metavar="SCENE", help=SCENE_HELP)
 
-    r = sub.add_parser("render", help="render a shaded PNG image",
-                       description="Render the scene from the benchmark camera with Lambert "
-                       "shading and hard shadows from the benchmark light; print the time "
-                       "and MRays/s (primary + shadow rays). --mode radiosity instead shows "
-                       "each patch's radiosity: view factors between the patches (--groups, "
-                       "or automatic ones), emission from --emission or the benchmark light's "
-                       "direct irradiance times the reflectance, and B = E + rho F B solved.")
-    r.add_argument("scene", nargs="?", default=DEFAULT_SCENE, metavar="SCENE", help=SCENE_HELP)
+    r = sub.add_parser("render", help="render an image: whitted, ao, path, depth, normals, "
+                       "heatmap, shaded or radiosity",
+                       description="Render a scene file (TOML/JSON: meshes, materials, lights, "
+                       "camera; see docs/scene_format.md), a mesh file or a bundled scene "
+                       "(bunny, cornell, showcase) in tiles over all cores, with a progress bar; "
+                       "print the time and MRays/s (every ray traced). Modes: whitted (direct "
+                       "light, hard and soft shadows, mirrors, glass), ao (ambient occlusion), "
+                       "path (path tracing with next-event estimation), depth, normals, heatmap "
+                       "(work per primary ray of --structure), shaded (the benchmark's rays, "
+                       "Lambert shading) and radiosity (each patch's radiosity: view factors "
+                       "between the patches, --groups or automatic ones, emission from "
+                       "--emission or the benchmark light, B = E + rho F B solved).")
+    r.add_argument("scene", nargs="?", default=DEFAULT_SCENE, metavar="SCENE",
+                   help="scene file (.toml, .json), mesh file, or bunny (default), cornell, "
+                   "showcase")
     r.add_argument("-o", "--output", default="render.png", metavar="PNG",
                    help="output file (default: render.png)")
+    r.add_argument("--mode", choices=["whitted", "ao", "path", "depth", "normals", "heatmap",
+                                      "shaded", "radiosity"], default="whitted",
+                   help="what to draw (default: whitted)")
     r.add_argument("--structure", default=None, metavar="NAME",
-                   help="acceleration structure (default: the library's, bvh8; see "
-                   "`hitscan bench`)")
-    r.add_argument("--size", type=_size, default=(1024, 768), metavar="WxH",
-                   help="image size (default: 1024x768)")
+                   help="acceleration structure (default: the library's, bvh8); for heatmap, "
+                   "the one whose work is drawn")
+    r.add_argument("--size", type=_size, default=None, metavar="WxH",
+                   help="image size (default: the scene's camera, else 640x480)")
     r.add_argument("--threads", type=_count, default=0, metavar="N",
-                   help="threads for build and queries (default: 0 = all cores)")
-    r.add_argument("--camera", default="outside", metavar="VIEW",
-                   help="outside (default), inside (the interior view of sibenik or "
-                   "crytek_sponza) or eye/target as --camera=ex,ey,ez/tx,ty,tz")
-    r.add_argument("--mode", choices=["shaded", "radiosity"], default="shaded",
-                   help="shaded (default): Lambert shading and hard shadows; radiosity: each "
-                   "patch's radiosity, flat per patch")
+                   help="threads for build and tiles (default: 0 = all cores)")
+    r.add_argument("--camera", default=None, metavar="VIEW",
+                   help="the scene file's camera (default), outside (the benchmark view), inside "
+                   "(the interior view of sibenik or crytek_sponza) or eye/target as "
+                   "--camera=ex,ey,ez/tx,ty,tz")
+    r.add_argument("--samples", type=_positive, default=None, metavar="N",
+                   help="camera samples per pixel (default: 1; path: 16); radiosity: rays "
+                   f"per patch for the view factors (default: {RADIOSITY_SAMPLES})")
+    r.add_argument("--light-samples", type=_count, default=16, metavar="N",
+                   help="whitted: shadow rays per diffuse hit to the area lights (default: 16)")
+    r.add_argument("--ao-samples", type=_positive, default=16, metavar="N",
+                   help="ao: occlusion rays per pixel (default: 16)")
+    r.add_argument("--ao-radius", type=_positive_cost, default=None, metavar="R",
+                   help="ao: occluders count within this distance (default: 10%% of the "
+                   "scene's largest side)")
+    r.add_argument("--max-depth", type=_positive, default=None, metavar="N",
+                   help="bounces (default: whitted 6, path 8)")
+    r.add_argument("--exposure", type=float, default=0.0, metavar="STOPS",
+                   help="whitted, path: scale the image by 2^STOPS before tone mapping")
+    r.add_argument("--counter", choices=["nodes", "boxes", "triangles"], default="nodes",
+                   help="heatmap: what to count per ray (default: nodes visited)")
+    r.add_argument("--seed", type=_count, default=0, metavar="S",
+                   help="random seed (the image is the same for any thread count)")
+    r.add_argument("--linear", default=None, metavar="FILE",
+                   help="also write the linear values (.exr or .npy): radiance, AO, distance, "
+                   "normals or the counters per pixel")
+    r.add_argument("--progressive", action="store_true",
+                   help="path: rewrite the PNG after each pass of samples")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
     rad = r.add_argument_group("radiosity (--mode radiosity)")
-    _add_patch_options(rad, 4096, "rays per patch for the view factors (default: 4096)",
-                       False, GROUPS_FILE_HELP + " (default: automatic patches, see "
-                       "--patch-grid)")
+    _add_patch_options(rad, RADIOSITY_SAMPLES, "", False, GROUPS_FILE_HELP + " (default: "
+                       "automatic patches, see --patch-grid)", common=False)
     rad.add_argument("--patch-grid", type=_positive, default=8, metavar="K",
                      help="without --groups: a patch is the triangles in one cell of a K^3 "
                      "grid over the bounding box whose normals share a dominant axis and "
@@ -402,22 +438,48 @@ def _cmd_info(args) -> int:
 def _cmd_render(args) -> int:
     from .api import build
     from .camera import parse_viewpoint
-    from .render import render_timed, save_png
+    from .renderer import render_timed, save_linear, save_png
+    from .scene_file import load_scene
+    from .world import World
 
     if args.structure is not None:
         _check_structures("render", [args.structure], sources=False)
-    viewpoint = parse_viewpoint(args.camera, args.scene)
-    mesh = _load(args.scene)
+    if args.linear and os.path.splitext(args.linear)[1].lower() not in (".exr", ".npy"):
+        raise UsageError(f"render: --linear {args.linear!r}: expected a .exr or .npy file name")
+    viewpoint = None if args.camera is None else parse_viewpoint(args.camera, args.scene)
+    desc = load_scene(args.scene)
+    if viewpoint is None and args.camera == "outside":
+        desc.camera = None
     start = time.perf_counter()
-    scene = build(mesh, structure=args.structure, threads=args.threads)
+    scene = build(desc.mesh, structure=args.structure, threads=args.threads)
     build_s = time.perf_counter() - start
-    w, h = args.size
+    world = World(desc, scene)
+    w, h = args.size or (None, None)
     values = _patch_radiosity(args, scene, viewpoint) if args.mode == "radiosity" else None
-    res = render_timed(scene, w, h, viewpoint, mode=args.mode, triangle_values=values)
-    save_png(res.image, args.output)
-    print(f"{args.output}: {w}x{h}, {scene.structure}, {mesh.triangle_count:,} triangles; "
-          f"build {build_s:.3f} s; {res.rays:,} rays in {res.seconds:.3f} s = "
+
+    def write(res):
+        save_png(res.image, args.output)
+
+    progress = sys.stderr.isatty() and not args.no_progress
+    res = render_timed(world, w, h, viewpoint, mode=args.mode, samples=args.samples,
+                       light_samples=args.light_samples, ao_samples=args.ao_samples,
+                       ao_radius=args.ao_radius, max_depth=args.max_depth,
+                       exposure=args.exposure, counter=args.counter, threads=args.threads,
+                       seed=args.seed, progress=progress, triangle_values=values,
+                       on_pass=write if args.progressive else None)
+    write(res)
+    if args.linear:
+        if res.linear is None:
+            raise UsageError(f"render: --linear: mode {args.mode} has no linear values")
+        save_linear(res.linear, args.linear)
+    height, width = res.image.shape[:2]
+    print(f"{args.output}: {width}x{height}, {args.mode}"
+          f"{f', {res.samples} samples/pixel' if args.mode in ('whitted', 'ao', 'path') else ''}"
+          f", {scene.structure}, {desc.mesh.triangle_count:,} triangles; build {build_s:.3f} s; "
+          f"{res.rays:,} rays in {res.seconds:.3f} s = "
           f"{res.rays / max(res.seconds, 1e-9) / 1e6:.2f} MRays/s")
+    if res.legend:
+        print(f"colours: {res.legend}")
     return 0
 
 
@@ -436,10 +498,11 @@ def _patch_radiosity(args, scene, viewpoint):
 
         emission = read_values(args.emission, "emission")
     else:
-        w, h = args.size
-        light = light_position(mesh.bounds, make_camera(mesh.bounds, w, h, viewpoint))
+        # The light's place depends on the view's direction only, not on the image size.
+        light = light_position(mesh.bounds, make_camera(mesh.bounds, 4, 3, viewpoint))
     lit = light_patches(scene, groups, emission=emission, light=light,
-                        reflectance=args.reflectance, samples=args.samples,
+                        reflectance=args.reflectance,
+                        samples=args.samples or RADIOSITY_SAMPLES,
                         two_sided=args.two_sided, seed=args.seed,
                         progress=sys.stderr.isatty() and not args.no_progress)
     vf, result = lit.view_factors, lit.radiosity

@@ -10,7 +10,7 @@ from hitscan import radiosity
 from hitscan import viewfactor_cases as cases
 from hitscan.viewfactor import grid_patches
 from hitscan.cli import main
-from hitscan.render import render
+from hitscan.renderer import render
 
 
 @pytest.mark.parametrize("method", radiosity.METHODS)
