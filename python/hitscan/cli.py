@@ -478,6 +478,10 @@ def _cmd_render(args) -> int:
           f", {scene.structure}, {desc.mesh.triangle_count:,} triangles; build {build_s:.3f} s; "
           f"{res.rays:,} rays in {res.seconds:.3f} s = "
           f"{res.rays / max(res.seconds, 1e-9) / 1e6:.2f} MRays/s")
+    if res.query_seconds > 0:
+        print(f"queries: {res.query_seconds:.3f} s of thread time "
+              f"({res.rays / res.query_seconds / 1e6:.2f} MRays/s per thread); the rest is "
+              "sampling and shading in numpy")
     if res.legend:
         print(f"colours: {res.legend}")
     return 0

@@ -16,6 +16,7 @@ and each query runs on one thread: the tiles themselves are spread over the core
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -60,6 +61,34 @@ class Tile:
 class TileResult:
     values: np.ndarray          # (P, channels) linear values
     rays: int                   # rays traced (all queries)
+    query_seconds: float        # time spent in the queries
+
+
+class Tracer:
+    """A tile's access to the scene's queries: one thread each (the tiles run in parallel),
+    counting the rays and the time spent in the queries, for the report."""
+
+    def __init__(self, scene):
+        self.scene = scene
+        self.rays = 0
+        self.seconds = 0.0
+
+    def intersect(self, origins, directions, tmin=0.0, tmax=np.inf, stats=False):
+        start = time.perf_counter()
+        hits = self.scene.intersect(origins, directions, tmin, tmax, threads=1, stats=stats)
+        self.seconds += time.perf_counter() - start
+        self.rays += len(origins)
+        return hits
+
+    def occluded(self, origins, directions, tmin=0.0, tmax=np.inf):
+        start = time.perf_counter()
+        blocked = self.scene.occluded(origins, directions, tmin, tmax, threads=1)
+        self.seconds += time.perf_counter() - start
+        self.rays += len(origins)
+        return blocked
+
+    def result(self, values: np.ndarray) -> TileResult:
+        return TileResult(values, self.rays, self.seconds)
 
 
 def _subset(surf: Surface, rows: np.ndarray) -> Surface:
@@ -128,19 +157,16 @@ def _specular(world, surf: Surface, rng, stochastic: bool):
             np.concatenate(weights))
 
 
-def whitted(world, cam, tile: Tile, rng, st: Settings) -> TileResult:
-    scene = world.scene
+def whitted(world, cam, tile: Tile, rng, st: Settings, tracer: Tracer) -> TileResult:
     o, d = _camera_rays(cam, tile, rng, st.samples > 1, st.samples)
     color = np.zeros((len(o), 3))
     pixel = np.arange(len(o))          # the row of color each ray adds to
     weight = np.ones((len(o), 3))
-    rays = 0
     depth_limit = st.max_depth or 6
     for depth in range(depth_limit + 1):
         if not len(o):
             break
-        hits = scene.intersect(o, d, threads=1)
-        rays += len(o)
+        hits = tracer.intersect(o, d)
         miss = hits.prim < 0
         # Glass splits a ray in two, so several rays may add to one row: add.at, not +=.
         np.add.at(color, pixel[miss], weight[miss] * st.background)
@@ -150,8 +176,7 @@ def whitted(world, cam, tile: Tile, rng, st: Settings) -> TileResult:
         diffuse = np.flatnonzero(surf.kind == DIFFUSE)
         if len(diffuse):
             s = _subset(surf, diffuse)
-            direct, traced = world.direct_light(s, rng, st.light_samples, threads=1)
-            rays += traced
+            direct = world.direct_light(s, rng, st.light_samples, tracer)
             ambient = st.ambient * world.color[s.material]
             np.add.at(color, pix[diffuse], w[diffuse] * (direct + ambient))
         if depth == depth_limit:
@@ -160,22 +185,19 @@ def whitted(world, cam, tile: Tile, rng, st: Settings) -> TileResult:
         weight, pixel = w[rows] * wt, pix[rows]
         alive = weight.max(axis=1, initial=0) > 1e-4
         o, d, weight, pixel = o[alive], d[alive], weight[alive], pixel[alive]
-    return TileResult(_per_pixel(color, len(tile.x)), rays)
+    return tracer.result(_per_pixel(color, len(tile.x)))
 
 
-def path(world, cam, tile: Tile, rng, st: Settings) -> TileResult:
-    scene = world.scene
+def path(world, cam, tile: Tile, rng, st: Settings, tracer: Tracer) -> TileResult:
     o, d = _camera_rays(cam, tile, rng, True, st.samples)
     color = np.zeros((len(o), 3))
     path_of = np.arange(len(o))        # each path adds to its own row: plain += is safe
     throughput = np.ones((len(o), 3))
     count_emission = np.ones(len(o), bool)   # camera rays and rays after a specular bounce
-    rays = 0
     for depth in range(st.max_depth or 8):
         if not len(o):
             break
-        hits = scene.intersect(o, d, threads=1)
-        rays += len(o)
+        hits = tracer.intersect(o, d)
         miss = hits.prim < 0
         color[path_of[miss]] += throughput[miss] * st.background
         surf = world.surface(d, hits)
@@ -185,8 +207,7 @@ def path(world, cam, tile: Tile, rng, st: Settings) -> TileResult:
         color[pix[seen]] += tp[seen] * world.emitted(surf)[seen]
         diffuse = np.flatnonzero(surf.kind == DIFFUSE)
         s = _subset(surf, diffuse)
-        direct, traced = world.direct_light(s, rng, 1, threads=1)
-        rays += traced
+        direct = world.direct_light(s, rng, 1, tracer)
         color[pix[diffuse]] += tp[diffuse] * direct
         d_diffuse = cosine_directions(s.normal, rng.random(len(diffuse)), rng.random(len(diffuse)))
         rows_s, o_s, d_s, w_s = _specular(world, surf, rng, stochastic=True)
@@ -203,47 +224,46 @@ def path(world, cam, tile: Tile, rng, st: Settings) -> TileResult:
             keep = rng.random(len(rows)) < survive
             throughput = throughput[keep] / survive[keep, None]
             o, d, path_of, count_emission = o[keep], d[keep], path_of[keep], count_emission[keep]
-    return TileResult(_per_pixel(color, len(tile.x)), rays)
+    return tracer.result(_per_pixel(color, len(tile.x)))
 
 
-def ao(world, cam, tile: Tile, rng, st: Settings) -> TileResult:
-    scene = world.scene
+def ao(world, cam, tile: Tile, rng, st: Settings, tracer: Tracer) -> TileResult:
     o, d = _camera_rays(cam, tile, rng, st.samples > 1, st.samples)
     radius = st.ao_radius or AO_RADIUS * world.side
-    hits = scene.intersect(o, d, threads=1)
+    hits = tracer.intersect(o, d)
     value = np.ones(len(o))            # rays that miss see the open sky
     surf = world.surface(d, hits)
     k, m = len(surf.index), st.ao_samples
     u1, u2 = stratified_2d(rng, k, m)
     dirs = cosine_directions(np.repeat(surf.normal, m, axis=0), u1.ravel(), u2.ravel())
     start = np.repeat(surf.lifted(True, world.offset), m, axis=0)
-    blocked = scene.occluded(start, dirs, 0.0, radius, threads=1)
+    blocked = tracer.occluded(start, dirs, 0.0, radius)
     value[surf.index] = 1.0 - blocked.reshape(k, m).mean(axis=1)
     value = _per_pixel(value, len(tile.x))
-    return TileResult(np.repeat(value[:, None], 3, axis=1), len(o) + len(dirs))
+    return tracer.result(np.repeat(value[:, None], 3, axis=1))
 
 
-def depth(world, cam, tile: Tile, rng, st: Settings) -> TileResult:
+def depth(world, cam, tile: Tile, rng, st: Settings, tracer: Tracer) -> TileResult:
     o, d = _camera_rays(cam, tile, rng, False)
-    hits = world.scene.intersect(o, d, threads=1)
-    return TileResult(hits.t.astype(np.float64)[:, None], len(o))  # unit directions: t = distance
+    hits = tracer.intersect(o, d)
+    return tracer.result(hits.t.astype(np.float64)[:, None])  # unit directions: t = distance
 
 
-def normals(world, cam, tile: Tile, rng, st: Settings) -> TileResult:
+def normals(world, cam, tile: Tile, rng, st: Settings, tracer: Tracer) -> TileResult:
     o, d = _camera_rays(cam, tile, rng, False)
-    hits = world.scene.intersect(o, d, threads=1)
+    hits = tracer.intersect(o, d)
     surf = world.surface(d, hits)
     out = np.zeros((len(o), 3))
     # The normal of the side the camera sees, in world space (the face's own orientation).
     out[surf.index] = surf.normal * np.where(surf.front, 1.0, -1.0)[:, None]
-    return TileResult(out, len(o))
+    return tracer.result(out)
 
 
-def heatmap(world, cam, tile: Tile, rng, st: Settings) -> TileResult:
+def heatmap(world, cam, tile: Tile, rng, st: Settings, tracer: Tracer) -> TileResult:
     o, d = _camera_rays(cam, tile, rng, False)
-    c = world.scene.intersect(o, d, threads=1, stats=True).counters
-    return TileResult(np.stack([c.nodes_visited, c.boxes_tested, c.triangles_tested], axis=1
-                               ).astype(np.float64), len(o))
+    c = tracer.intersect(o, d, stats=True).counters
+    return tracer.result(np.stack([c.nodes_visited, c.boxes_tested, c.triangles_tested],
+                                  axis=1).astype(np.float64))
 
 
 MODES = {"whitted": whitted, "ao": ao, "path": path, "depth": depth, "normals": normals,

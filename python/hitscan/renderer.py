@@ -63,6 +63,8 @@ class RenderResult:
     mode: str = "shaded"
     samples: int = 1           # samples per pixel actually taken
     legend: str = ""           # what the colours mean (heatmap, depth)
+    query_seconds: float = 0.0  # time inside the queries, summed over the threads (the rest
+                                # is shading and sampling in numpy)
 
 
 def _error(message: str):
@@ -142,7 +144,7 @@ def render_timed(scene, width: int | None = None, height: int | None = None, cam
                  threads: int | None = None, seed: int = 0, tile: int = TILE,
                  progress: bool = False, on_pass=None, triangle_values=None) -> RenderResult:
     """render(), also returning the linear values, the rays traced and the wall time."""
-    from .integrators import CHANNELS, COUNTERS, MODES as TILE_MODES, Settings
+    from .integrators import CHANNELS, COUNTERS, MODES as TILE_MODES, Settings, Tracer
 
     if mode not in MODES:
         raise _error(f"mode = {mode!r}; expected one of {', '.join(MODES)}")
@@ -184,7 +186,7 @@ def render_timed(scene, width: int | None = None, height: int | None = None, cam
     total = np.zeros((cam.width * cam.height, channels))
     workers = int(threads) if threads else (os.cpu_count() or 1)
     passes = _passes(mode, samples)
-    rays, done = 0, 0
+    rays, done, query_seconds = 0, 0, 0.0
     from tqdm import tqdm
     import sys
 
@@ -197,23 +199,24 @@ def render_timed(scene, width: int | None = None, height: int | None = None, cam
 
             def run(i, pass_index=k, pass_st=pass_st):
                 rng = np.random.default_rng([seed, pass_index, i])
-                return kernel(world, cam, jobs[i], rng, pass_st)
+                return kernel(world, cam, jobs[i], rng, pass_st, Tracer(world.scene))
 
             for i, res in enumerate(pool.map(run, range(len(jobs)))):
                 total[jobs[i].pixel] += res.values * n
                 rays += res.rays
+                query_seconds += res.query_seconds
                 bar.update()
             done += n
             if on_pass is not None:
                 on_pass(_finish(total / done, cam, mode, counter, exposure, world, done,
-                                rays, time.perf_counter() - start))
+                                rays, time.perf_counter() - start, query_seconds))
     bar.close()
     return _finish(total / done, cam, mode, counter, exposure, world, done, rays,
-                   time.perf_counter() - start)
+                   time.perf_counter() - start, query_seconds)
 
 
-def _finish(values, cam, mode, counter, exposure, world, samples, rays, seconds
-            ) -> RenderResult:
+def _finish(values, cam, mode, counter, exposure, world, samples, rays, seconds,
+            query_seconds) -> RenderResult:
     from .integrators import COUNTERS
 
     h, w = cam.height, cam.width
@@ -242,8 +245,9 @@ def _finish(values, cam, mode, counter, exposure, world, samples, rays, seconds
         legend = (f"{label} per ray, {world.scene.structure}: mean {counts.mean():.1f}, "
                   f"max {counts.max():.0f}")
         image = _with_scale(_colour_map(counts / top).reshape(h, w, 3), top, legend)
-        return RenderResult(image, rays, seconds, linear, mode, samples, legend)
-    return RenderResult(rgb.reshape(h, w, 3), rays, seconds, linear, mode, samples, legend)
+        return RenderResult(image, rays, seconds, linear, mode, samples, legend, query_seconds)
+    return RenderResult(rgb.reshape(h, w, 3), rays, seconds, linear, mode, samples, legend,
+                        query_seconds)
 
 
 def _colour_map(x: np.ndarray) -> np.ndarray:

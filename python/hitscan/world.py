@@ -144,62 +144,60 @@ class World:
 
     # -- next-event estimation ------------------------------------------------------------
 
-    def direct_light(self, surf: Surface, rng: np.random.Generator, samples: int = 1,
-                     threads: int = 1) -> tuple[np.ndarray, int]:
-        """Reflected radiance towards the viewer from the lights, for diffuse surfaces of
-        albedo colour[material] (Lambert: albedo / pi), with shadow rays: every point light
-        once, and `samples` stratified points on the emissive triangles (chosen by power,
-        then uniformly by area). Returns ((K, 3) radiance, shadow rays traced)."""
+    def direct_light(self, surf: Surface, rng: np.random.Generator, samples: int, tracer
+                     ) -> np.ndarray:
+        """(K, 3) radiance reflected towards the viewer from the lights by diffuse surfaces of
+        albedo colour[material] (Lambert: albedo / pi), with shadow rays through tracer
+        (integrators.Tracer): every point light once, and `samples` stratified points on the
+        emissive triangles (chosen by power, then uniformly by area)."""
         k = len(surf.point)
         out = np.zeros((k, 3))
         if k == 0:
-            return out, 0
-        albedo = self.color[surf.material] / np.pi
+            return out
         start = surf.lifted(True, self.offset)
-        rays = 0
         for pos, intensity in zip(self.light_positions, self.light_intensity):
             to_light = pos - start
-            dist2 = np.sum(to_light * to_light, axis=1)
-            cos = np.sum(surf.normal * to_light, axis=1) / np.sqrt(np.maximum(dist2, 1e-300))
+            dist2 = np.einsum("ij,ij->i", to_light, to_light)
+            cos = np.einsum("ij,ij->i", surf.normal, to_light) / np.sqrt(dist2)
             lit = np.flatnonzero(cos > 0)
-            blocked = self.scene.occluded(start[lit], to_light[lit], 0.0, 1.0 - 1e-4,
-                                          threads=threads)
-            rays += len(lit)
-            lit = lit[~blocked]
+            lit = lit[~tracer.occluded(start[lit], to_light[lit], 0.0, 1.0 - 1e-4)]
             out[lit] += intensity * (cos[lit] / dist2[lit])[:, None]
         if len(self.emitters) and samples > 0:
-            u1, u2 = stratified_2d(rng, k, samples)
-            u1, u2 = u1.ravel(), u2.ravel()
-            # u1 picks the triangle (by the power CDF) and is then stretched back to [0, 1)
-            # inside the triangle's interval: one stratified sample set covers all emitters.
-            tri_of = np.searchsorted(self.emitter_cdf, u1, side="right")
-            tri_of = np.minimum(tri_of, len(self.emitters) - 1)
-            lower = np.where(tri_of > 0, self.emitter_cdf[np.maximum(tri_of - 1, 0)], 0.0)
-            u1 = np.clip((u1 - lower) / self.emitter_prob[tri_of], 0.0, 1.0 - 1e-12)
-            prim = self.emitters[tri_of]
-            f = self.faces[prim]
-            q = triangle_points(self.vertices[f[:, 0]], self.vertices[f[:, 1]],
-                                self.vertices[f[:, 2]], u1, u2)
-            p = np.repeat(start, samples, axis=0)
-            n = np.repeat(surf.normal, samples, axis=0)
-            to_light = q - p
-            dist2 = np.maximum(np.sum(to_light * to_light, axis=1), 1e-300)
-            dist = np.sqrt(dist2)
-            cos_s = np.sum(n * to_light, axis=1) / dist
-            cos_l = -np.sum(self.face_normals[prim] * to_light, axis=1) / dist
-            lit = np.flatnonzero((cos_s > 0) & (cos_l > 0))
-            blocked = self.scene.occluded(p[lit], to_light[lit], 0.0, 1.0 - 1e-4,
-                                          threads=threads)
-            rays += len(lit)
-            lit = lit[~blocked]
-            # Area sampling: pdf = P(triangle) / area, so each sample is L cos_s cos_l / r^2 / pdf.
-            weight = (cos_s[lit] * cos_l[lit] / dist2[lit] * self.emitter_area[tri_of[lit]] /
-                      self.emitter_prob[tri_of[lit]])
-            radiance = self.emission[self.material_ids[prim[lit]]] * weight[:, None]
-            acc = np.zeros((k * samples, 3))
-            acc[lit] = radiance
-            out += acc.reshape(k, samples, 3).mean(axis=1)
-        return out * albedo, rays
+            out += self._emitter_light(surf, start, rng, samples, tracer)
+        return out * (self.color[surf.material] / np.pi)
+
+    def _emitter_light(self, surf, start, rng, samples, tracer) -> np.ndarray:
+        """Irradiance-like sum L cos_s cos_l / (r^2 pdf) from `samples` points per surface
+        point on the emissive triangles, averaged: (K, 3)."""
+        k = len(start)
+        u1, u2 = stratified_2d(rng, k, samples)
+        u1, u2 = u1.ravel(), u2.ravel()
+        # u1 picks the triangle (by the power CDF) and is then stretched back to [0, 1) inside
+        # the triangle's interval: one stratified sample set covers all the emitters.
+        tri_of = np.minimum(np.searchsorted(self.emitter_cdf, u1, side="right"),
+                            len(self.emitters) - 1)
+        lower = np.where(tri_of > 0, self.emitter_cdf[np.maximum(tri_of - 1, 0)], 0.0)
+        u1 = np.clip((u1 - lower) / self.emitter_prob[tri_of], 0.0, 1.0 - 1e-12)
+        prim = self.emitters[tri_of]
+        f = self.faces[prim]
+        q = triangle_points(self.vertices[f[:, 0]], self.vertices[f[:, 1]],
+                            self.vertices[f[:, 2]], u1, u2).reshape(k, samples, 3)
+        to_light = q - start[:, None, :]            # (k, samples, 3), no copies of start
+        dist2 = np.einsum("ijk,ijk->ij", to_light, to_light)
+        inv_dist = 1.0 / np.sqrt(dist2)
+        cos_s = np.einsum("ijk,ik->ij", to_light, surf.normal) * inv_dist
+        cos_l = -np.einsum("ijk,ijk->ij", to_light,
+                           self.face_normals[prim].reshape(k, samples, 3)) * inv_dist
+        lit = np.flatnonzero(((cos_s > 0) & (cos_l > 0)).ravel())
+        origin = start[lit // samples]
+        lit = lit[~tracer.occluded(origin, to_light.reshape(-1, 3)[lit], 0.0, 1.0 - 1e-4)]
+        # Area sampling: pdf = P(triangle) / area, so a sample is L cos_s cos_l / r^2 / pdf.
+        t = tri_of[lit]
+        weight = (cos_s.ravel()[lit] * cos_l.ravel()[lit] / dist2.ravel()[lit] *
+                  self.emitter_area[t] / self.emitter_prob[t])
+        acc = np.zeros((k * samples, 3))
+        acc[lit] = self.emission[self.material_ids[prim[lit]]] * weight[:, None]
+        return acc.reshape(k, samples, 3).mean(axis=1)
 
     def emitted(self, surf: Surface) -> np.ndarray:
         """(K, 3) radiance emitted towards the viewer (front sides of emissive surfaces)."""
