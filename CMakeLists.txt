@@ -19,10 +19,17 @@ option(HITSCAN_BUILD_BENCH "Build the C++ benchmarks" ${PROJECT_IS_TOP_LEVEL})
 option(HITSCAN_BUILD_EXAMPLES "Build the examples" ${PROJECT_IS_TOP_LEVEL})
 option(HITSCAN_BUILD_PYTHON "Build the Python extension (set by scikit-build-core)" OFF)
 option(HITSCAN_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+set(HITSCAN_CUDA AUTO CACHE STRING
+    "CUDA structures (cuda.*): AUTO builds them when nvcc is found, ON requires nvcc, OFF never")
+set_property(CACHE HITSCAN_CUDA PROPERTY STRINGS AUTO ON OFF)
 
+include(cmake/HitscanCuda.cmake)
 include(cmake/HitscanWarnings.cmake)
 if(HITSCAN_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  # Host code only: nvcc knows no -fsanitize, and the device code is not instrumented.
+  add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-fsanitize=address,undefined>
+                      $<$<COMPILE_LANGUAGE:CXX>:-fno-omit-frame-pointer>
+                      $<$<COMPILE_LANGUAGE:CXX>:-fno-sanitize-recover=all>)
   add_link_options(-fsanitize=address,undefined)
 endif()
 

@@ -27,6 +27,8 @@ add_library(hitscan STATIC
   query/validate_input.cpp
   query/registry.cpp
   query/accel.cpp
+  layouts/gpu_bvh2.cpp
+  query/cuda_structure.cpp
 )
 add_library(hitscan::hitscan ALIAS hitscan)
 target_include_directories(hitscan
@@ -34,8 +36,15 @@ target_include_directories(hitscan
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 find_package(Threads REQUIRED)
 # The SIMD kernels must give bitwise the results of the scalar tests: no fused multiply-adds.
-target_compile_options(hitscan PRIVATE -ffp-contract=off)
+target_compile_options(hitscan PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-ffp-contract=off>)
 target_link_libraries(hitscan PUBLIC Threads::Threads PRIVATE hitscan_warnings)
+# cuda.bvh2's kernels, or the stub that reports why there are none (cmake/HitscanCuda.cmake).
+if(HITSCAN_HAS_CUDA)
+  target_sources(hitscan PRIVATE cuda/device_bvh2.cu)
+  hitscan_cuda_target(hitscan)
+else()
+  target_sources(hitscan PRIVATE cuda/device_none.cpp)
+endif()
 
 # find_package(hitscan) for C++ embedders (not part of the Python wheel).
 if(NOT HITSCAN_BUILD_PYTHON)

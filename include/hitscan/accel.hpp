@@ -7,6 +7,7 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "hitscan/mesh.hpp"
@@ -91,6 +92,12 @@ class Accel {
 
 /// Names of every registered structure, in registry order.
 std::vector<std::string> structures();
+
+/// Every registered structure, in registry order, with "" where it can be built on this
+/// machine and otherwise the reason ("hitscan was built without CUDA", "no CUDA device:
+/// cudaGetDeviceCount returned ..."). structures() lists only the usable ones; building
+/// another throws hitscan::Error (ErrorCode::unsupported) with its reason.
+std::vector<std::pair<std::string, std::string>> structure_availability();
 
 /// Instruction sets this CPU runs the SIMD kernels for, narrowest first ("scalar", "sse4",
 /// "avx2", "avx512"): the values BuildOptions::kernel accepts besides "auto".

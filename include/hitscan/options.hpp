@@ -55,6 +55,17 @@ struct BuildOptions {
   /// and dominant axis (camera rays in scanline or tile order, shadow rays towards one
   /// light) as a packet; false traces every ray alone. The hits are the same either way.
   bool packets = true;
+  /// cuda.bvh2: speculative while-while traversal (Aila and Laine 2009: a ray that finds a
+  /// leaf goes on down the tree until its whole warp has one, so leaves are tested with more
+  /// lanes busy); false is the plain while-while loop. Same hits either way.
+  bool gpu_speculative = true;
+  /// cuda.bvh2: sort each query's rays on the device by a Morton key of origin and direction
+  /// (Garanzha and Loop 2010) and scatter the results back. Pays a key pass and a radix sort
+  /// to make incoherent (diffuse, random) rays coherent within a warp. Same hits either way.
+  bool gpu_sort_rays = false;
+  /// cuda.bvh2: persistent threads (as many warps as fit on the device, each fetching 32
+  /// rays at a time) instead of one thread per ray. Same hits either way.
+  bool gpu_persistent = false;
 
   /// Quickest build: bvh8 from a binned SAH with 8 bins, leaves up to 8 triangles, no
   /// optimisation.

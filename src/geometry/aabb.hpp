@@ -49,7 +49,7 @@ struct BoxRay {
   Vec3f inv_dir;
   bool negative[3];  // sign bit of the direction: picks the near and far planes per axis
 
-  static BoxRay make(Vec3f org, Vec3f dir) {
+  HITSCAN_INLINE static BoxRay make(Vec3f org, Vec3f dir) {
     return {org,
             {1.0f / dir.x, 1.0f / dir.y, 1.0f / dir.z},
             {std::signbit(dir.x), std::signbit(dir.y), std::signbit(dir.z)}};

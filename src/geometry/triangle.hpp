@@ -44,7 +44,7 @@ struct WatertightRay {
   int kz;              // dominant axis of the direction; kx = kz + 1, ky = kz + 2 (mod 3)
   float sx, sy, sz;    // shear and scale mapping the direction to (0, 0, 1)
 
-  static WatertightRay make(Vec3f org, Vec3f dir) {
+  HITSCAN_INLINE static WatertightRay make(Vec3f org, Vec3f dir) {
     WatertightRay r;
     r.org = org;
     r.kz = largest_axis({std::abs(dir.x), std::abs(dir.y), std::abs(dir.z)});

@@ -11,6 +11,7 @@
 #include "metrics/tree_quality.hpp"
 #include "optimize/reinsertion.hpp"
 #include "query/structure.hpp"
+#include "query/cuda_structure.hpp"
 #include "query/dacrt_structure.hpp"
 #include "query/kdtree_structure.hpp"
 #include "query/octree_structure.hpp"
@@ -244,6 +245,10 @@ std::vector<StructureEntry> make_registry() {
                [](const Mesh& mesh, const BuildOptions& options, ThreadPool& pool) {
                  return std::unique_ptr<Structure>(new WideStructure<8>(mesh, options, pool));
                }});
+  r.push_back({"cuda.bvh2",
+               "binary BVH (binned SAH, built on the CPU) traced on a CUDA GPU: while-while "
+               "and speculative traversal (Aila and Laine 2009)",
+               make_cuda_bvh2_structure, cuda_unavailable_reason});
   return r;
 }
 
@@ -269,8 +274,15 @@ std::vector<std::string> optimize_sources() {
 
 std::vector<std::string> structures() {
   std::vector<std::string> names;
-  for (const auto& e : registry()) names.push_back(e.name);
+  for (const auto& e : registry())
+    if (!e.unavailable || e.unavailable().empty()) names.push_back(e.name);
   return names;
+}
+
+std::vector<std::pair<std::string, std::string>> structure_availability() {
+  std::vector<std::pair<std::string, std::string>> out;
+  for (const auto& e : registry()) out.emplace_back(e.name, e.unavailable ? e.unavailable() : "");
+  return out;
 }
 
 }  // namespace hitscan

@@ -81,6 +81,9 @@ struct StructureEntry {
   std::string name;
   std::string description;
   std::function<std::unique_ptr<Structure>(const Mesh&, const BuildOptions&, ThreadPool&)> build;
+  /// Why it cannot be built on this machine ("" or no function: it can). Unavailable entries
+  /// stay registered, so that building one names the reason, but structures() leaves them out.
+  std::function<std::string()> unavailable = {};
 };
 
 /// Every structure, in the order tests, benchmarks and the CLI list them.

@@ -73,6 +73,11 @@ void validate_build_options(const BuildOptions& options, const char* where) {
   if (!known)
     fail(ErrorCode::unknown_structure, where,
          "structure = '" + options.structure + "' is not registered; expected one of: " + names);
+  for (const auto& e : registry())
+    if (e.name == options.structure && e.unavailable)
+      if (const std::string why = e.unavailable(); !why.empty())
+        fail(ErrorCode::unsupported, where,
+             "structure = '" + options.structure + "' is not available here: " + why);
   const auto check_source = [&](const char* option, const std::string& value,
                                  const std::vector<std::string>& sources) {
     if (std::find(sources.begin(), sources.end(), value) != sources.end()) return;
