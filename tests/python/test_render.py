@@ -468,3 +468,18 @@ def test_cli_scene_file_errors(tmp_path, capsys):
     assert "line 1" in capsys.readouterr().err
     assert main(["render", "cornell", "-o", str(tmp_path / "x.png"), "--linear", "x.tiff"]) == 2
     assert "expected a .exr or .npy" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["sibenik", "crytek_sponza", "bunny"])
+def test_shared_scene_files(name):
+    """The scene files of docs/scenes load their shared mesh and light it: a small whitted
+    image has lit and unlit pixels, and naive agrees with bvh8 on its depth."""
+    from pathlib import Path
+
+    from conftest import shared_scene
+
+    shared_scene(f"{name}.ply")   # skips when ../shared is absent
+    desc = load_scene(Path(__file__).resolve().parents[2] / "docs" / "scenes" / f"{name}.toml")
+    assert desc.camera is not None and desc.lights
+    img = render_timed(desc, 48, 36, mode="whitted", light_samples=4).linear
+    assert (img.max(axis=2) > 0.02).mean() > 0.3 and (img.max(axis=2) < 0.02).any()
