@@ -30,3 +30,14 @@ else()
   message(STATUS "hitscan: Embree 3 not found (Debian: libembree-dev); hitscan_embree3_peer "
                  "not built, so bench --compare embree will lack that peer")
 endif()
+
+# The GPU check of cuda.bvh2 (bench/gpu_check.sh runs it on a GPU machine). Here it runs only
+# the random-soup agreement, and reports "skipped" (exit 3) where no CUDA device can be used.
+add_executable(hitscan_gpu_check gpu_check.cpp ${PROJECT_SOURCE_DIR}/tests/cpp/scenes.cpp)
+target_include_directories(hitscan_gpu_check PRIVATE ${PROJECT_SOURCE_DIR}/src
+                                                     ${PROJECT_SOURCE_DIR}/tests/cpp)
+target_compile_definitions(hitscan_gpu_check PRIVATE
+                           HITSCAN_SHARED_SCENES_DIR="${HITSCAN_SHARED_SCENES}")
+target_link_libraries(hitscan_gpu_check PRIVATE hitscan::hitscan hitscan_warnings)
+add_test(NAME gpu_check_soups COMMAND hitscan_gpu_check --quick --scenes /nonexistent)
+set_tests_properties(gpu_check_soups PROPERTIES LABELS "bench;cuda" TIMEOUT 300 SKIP_RETURN_CODE 3)

@@ -42,6 +42,11 @@ target_link_libraries(hitscan PUBLIC Threads::Threads PRIVATE hitscan_warnings)
 if(HITSCAN_HAS_CUDA)
   target_sources(hitscan PRIVATE cuda/device_bvh2.cu)
   hitscan_cuda_target(hitscan)
+  # The stub is compiled (never linked) here too, so that builds with nvcc keep it compiling.
+  add_library(hitscan_cuda_stub_check OBJECT cuda/device_none.cpp)
+  target_include_directories(hitscan_cuda_stub_check PRIVATE ${PROJECT_SOURCE_DIR}/include
+                                                             ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(hitscan_cuda_stub_check PRIVATE hitscan_warnings)
 else()
   target_sources(hitscan PRIVATE cuda/device_none.cpp)
 endif()
