@@ -25,6 +25,7 @@ add_library(hitscan STATIC
   traversal/wide_avx512.cpp
   query/mesh.cpp
   query/validate_input.cpp
+  query/node_boxes.cpp
   query/registry.cpp
   query/accel.cpp
   layouts/gpu_bvh2.cpp

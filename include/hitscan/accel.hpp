@@ -47,6 +47,16 @@ struct CounterBatchView {
   std::uint32_t* triangles_tested = nullptr;  // ray/triangle tests
 };
 
+/// One node of a stored tree, as Accel::node_boxes() lists them. For BVHs the box bounds what
+/// lies under the node; for kd-trees and octrees it is the node's cell.
+struct NodeBox {
+  float lower[3] = {0, 0, 0};
+  float upper[3] = {0, 0, 0};
+  std::uint32_t depth = 0;       // the root is depth 0 (AccelStats::depth counts it as 1)
+  bool leaf = false;
+  std::uint32_t primitives = 0;  // triangle references under a leaf; 0 for inner nodes
+};
+
 class Structure;  // implementation detail (src/query/structure.hpp)
 
 class Accel {
@@ -79,6 +89,12 @@ class Accel {
   /// triangles); later calls return the cached figures.
   AccelStats stats() const;
   const Mesh& mesh() const;
+
+  /// Every node of the stored tree, depth first (a node before its children), root first;
+  /// as many as stats().nodes (a wide BVH's leaves are nodes of their own, each child one
+  /// depth below its wide node). Throws hitscan::Error naming the structure for structures
+  /// that store no tree (naive, dacrt, dacrt.sampled).
+  std::vector<NodeBox> node_boxes() const;
 
   Accel(Accel&&) noexcept;
   Accel& operator=(Accel&&) noexcept;

@@ -61,6 +61,15 @@ std::optional<CounterBatchView> counter_view(std::optional<Counters>& counters, 
   return CounterBatchView{nodes.data(), boxes.data(), tris.data()};
 }
 
+// A numpy array that owns `values`: shape (rows, cols), or (rows,) when cols is 0.
+template <typename T>
+nb::object owned_array(std::vector<T> values, std::size_t rows, std::size_t cols = 0) {
+  auto* owner = new std::vector<T>(std::move(values));
+  nb::capsule free(owner, [](void* p) noexcept { delete static_cast<std::vector<T>*>(p); });
+  const std::size_t shape[2] = {rows, cols};
+  return nb::cast(nb::ndarray<nb::numpy, T>(owner->data(), cols ? 2 : 1, shape, free));
+}
+
 }  // namespace
 
 void bind_accel(nb::module_& m) {
@@ -177,6 +186,32 @@ void bind_accel(nb::module_& m) {
           presets[name] = d;
         }
         return presets;
+      })
+      .def("node_boxes", [](const Accel& self) {
+        // {lower, upper: (K, 3) float32, depth, primitives: (K,) int32, leaf: (K,) uint8}
+        std::vector<NodeBox> boxes;
+        {
+          nb::gil_scoped_release release;
+          boxes = self.node_boxes();
+        }
+        const std::size_t n = boxes.size();
+        std::vector<float> lower(3 * n), upper(3 * n);
+        std::vector<std::int32_t> depth(n), primitives(n);
+        std::vector<std::uint8_t> leaf(n);
+        for (std::size_t i = 0; i < n; ++i) {
+          for (int a = 0; a < 3; ++a)
+            lower[3 * i + a] = boxes[i].lower[a], upper[3 * i + a] = boxes[i].upper[a];
+          depth[i] = std::int32_t(boxes[i].depth);
+          primitives[i] = std::int32_t(boxes[i].primitives);
+          leaf[i] = boxes[i].leaf;
+        }
+        nb::dict d;
+        d["lower"] = owned_array(std::move(lower), n, 3);
+        d["upper"] = owned_array(std::move(upper), n, 3);
+        d["depth"] = owned_array(std::move(depth), n);
+        d["leaf"] = owned_array(std::move(leaf), n);
+        d["primitives"] = owned_array(std::move(primitives), n);
+        return d;
       })
       .def("stats", [](const Accel& self) {
         const AccelStats s = self.stats();

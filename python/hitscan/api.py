@@ -8,6 +8,7 @@ values (NaN, infinities, index ranges, zero-length directions) and raises Hitsca
 from __future__ import annotations
 
 import numbers
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -200,6 +201,42 @@ class Hits:
         return f"hitscan.Hits({len(self)} rays, {int(self.hit.sum())} hits)"
 
 
+@dataclass(frozen=True)
+class TreeBoxes:
+    """The nodes of a scene's stored tree (Scene.node_boxes()), depth first: a node comes
+    before its children, the root first.
+
+    lower, upper: (K, 3) float32 corners of each node's box: for BVHs the box around what
+        lies under the node, for kdtree.sah and octree the node's cell.
+    depth: (K,) int32, the root at 0 (stats()["depth"] counts the root as 1). A wide BVH's
+        (bvh4, bvh8) children, inner or leaf, lie one level below their wide node.
+    leaf: (K,) bool.
+    primitives: (K,) int32, the triangle references of a leaf (0 for inner nodes); they sum
+        to references_per_triangle * triangles of stats().
+    K is stats()["nodes"].
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    depth: np.ndarray
+    leaf: np.ndarray
+    primitives: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.depth)
+
+    def at_depth(self, depth: int) -> TreeBoxes:
+        """The nodes at that depth, in the same order."""
+        keep = self.depth == depth
+        return TreeBoxes(self.lower[keep], self.upper[keep], self.depth[keep], self.leaf[keep],
+                         self.primitives[keep])
+
+    def __repr__(self) -> str:
+        depth = int(self.depth.max()) + 1 if len(self) else 0
+        return (f"hitscan.TreeBoxes({len(self)} nodes, {int(self.leaf.sum())} leaves, "
+                f"depth {depth})")
+
+
 class Scene:
     """A mesh with a built acceleration structure. Queries are thread-safe and release the GIL."""
 
@@ -274,6 +311,14 @@ class Scene:
         predicted_triangles_per_ray, average_leaf_depth, leaf_size_histogram.
         The first call computes EPO (about a second per million triangles)."""
         return dict(self._accel.stats())
+
+    def node_boxes(self) -> TreeBoxes:
+        """Every node of the stored tree with its box, depth and leaf size (see TreeBoxes).
+        Raises HitscanError for structures that store no tree (naive, dacrt,
+        dacrt.sampled)."""
+        d = self._accel.node_boxes()
+        return TreeBoxes(d["lower"], d["upper"], d["depth"], d["leaf"].view(np.bool_),
+                         d["primitives"])
 
     def __repr__(self) -> str:
         return f"hitscan.Scene({self.structure!r}, {self.mesh.triangle_count} triangles)"

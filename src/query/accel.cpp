@@ -140,4 +140,8 @@ AccelStats Accel::stats() const {
 }
 const Mesh& Accel::mesh() const { return impl_->mesh; }
 
+std::vector<NodeBox> Accel::node_boxes() const {
+  return impl_->structure->node_boxes(impl_->stats.structure);
+}
+
 }  // namespace hitscan

@@ -7,6 +7,7 @@
 
 #include "builders/kdtree_sah.hpp"
 #include "builders/prim_ref.hpp"
+#include "query/node_boxes.hpp"
 #include "traversal/kdtree.hpp"
 
 namespace hitscan {
@@ -107,6 +108,10 @@ class KdTreeStructure final : public RayByRayStructure<KdTreeStructure> {
     s.extra["references_per_triangle"] = double(tree_.prim_ids.size()) / double(triangles_);
     s.extra["empty_leaves"] =
         f.leaf_size_histogram.empty() ? 0.0 : double(f.leaf_size_histogram[0]);
+  }
+
+  std::vector<NodeBox> node_boxes(const std::string&) const override {
+    return hitscan::node_boxes(tree_);
   }
 
  private:

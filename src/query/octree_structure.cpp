@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "builders/octree.hpp"
+#include "query/node_boxes.hpp"
 #include "traversal/octree.hpp"
 
 namespace hitscan {
@@ -83,6 +84,10 @@ class OctreeStructure final : public RayByRayStructure<OctreeStructure> {
     s.extra["references_per_triangle"] =
         triangles_ ? double(tree_.prim_ids.size()) / double(triangles_) : 0.0;
     s.extra["pad_over_root_side"] = double(tree_.pad) / double(tree_.root.extent().x);
+  }
+
+  std::vector<NodeBox> node_boxes(const std::string&) const override {
+    return hitscan::node_boxes(tree_);
   }
 
  private:

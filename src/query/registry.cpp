@@ -14,6 +14,7 @@
 #include "query/cuda_structure.hpp"
 #include "query/dacrt_structure.hpp"
 #include "query/kdtree_structure.hpp"
+#include "query/node_boxes.hpp"
 #include "query/octree_structure.hpp"
 #include "traversal/bvh2.hpp"
 #include "traversal/naive.hpp"
@@ -82,6 +83,9 @@ class Bvh2Structure final : public RayByRayStructure<Bvh2Structure> {
   }
   void fill_quality(AccelStats& s, ThreadPool& pool) const override {
     s.epo = end_point_overlap(bvh_, leaf_tris_, costs_, pool, threads_);
+  }
+  std::vector<NodeBox> node_boxes(const std::string&) const override {
+    return hitscan::node_boxes(bvh_);
   }
 
  private:
@@ -194,6 +198,9 @@ class WideStructure final : public Structure {
         q.block_fill * 4.0 * double(bvh_.blocks.size()) / double(triangles_);
     s.extra["width"] = N;
     s.extra["packets"] = packets_ ? 1.0 : 0.0;
+  }
+  std::vector<NodeBox> node_boxes(const std::string&) const override {
+    return hitscan::node_boxes(bvh_);
   }
 
  private:

@@ -34,6 +34,9 @@ class Structure {
   virtual void fill_stats(AccelStats& stats) const = 0;
   /// Fills the expensive quality figures (EPO); called once, on the first stats() request.
   virtual void fill_quality(AccelStats& /*stats*/, ThreadPool& /*pool*/) const {}
+  /// The stored tree's nodes, depth first, root depth 0 (Accel::node_boxes). The default is
+  /// for structures that store no tree: it throws hitscan::Error naming `name`.
+  virtual std::vector<NodeBox> node_boxes(const std::string& name) const;
 };
 
 /// The four instances of a structure's queries, hit policy times counted or not, from one
