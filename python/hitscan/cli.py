@@ -333,7 +333,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="no progress bar (it is shown on stderr when that is a terminal)")
     _add_build_options(b)
 
-    pl = sub.add_parser("plot", help="figures (cost: the cost model against the clock)",
+    pl = sub.add_parser("plot", help="figures (cost: the cost model against the clock; tree: "
+                        "a tree's boxes; bench: MRays/s of bench files)",
                         description="Draw a figure (matplotlib) and print the figures behind "
                         "it.")
     plots = pl.add_subparsers(dest="figure", metavar="FIGURE", required=True,
@@ -375,6 +376,45 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--no-progress", action="store_true",
                    help="no progress bar (it is shown on stderr when that is a terminal)")
 
+    tr = plots.add_parser("tree", help="the boxes of a tree's levels over the mesh",
+                          description="Build SCENE with --structure and draw, one panel per "
+                          "level, the boxes of the nodes at that depth (root = 0) over the mesh "
+                          "projected along --axis, the leaves above it faded; a last panel "
+                          "colours the leaves by triangle count. With --slice, the boxes the "
+                          "plane cuts, over the mesh's cross-section. Any tree structure "
+                          "(bvh2.*, bvh4, bvh8, kdtree.sah, octree).")
+    tr.add_argument("scene", nargs="?", default=DEFAULT_SCENE, metavar="SCENE", help=SCENE_HELP)
+    tr.add_argument("--structure", default="bvh2.binned", metavar="NAME",
+                    help="structure with a stored tree (default: bvh2.binned)")
+    tr.add_argument("-o", "--output", default="tree.png", metavar="PNG",
+                    help="output figure (default: tree.png)")
+    tr.add_argument("--levels", type=_plot_levels, default=None, metavar="L,L|A-B",
+                    help="depths to draw, e.g. 1,2,4,8 or 0-5 (default: four from 1 to the "
+                    "deepest)")
+    tr.add_argument("--axis", type=_plot_axis, default=None, metavar="x|y|z",
+                    help="projection axis (default: the mesh's smallest extent)")
+    tr.add_argument("--slice", type=_plot_slice, default=None, metavar="AXIS=C",
+                    help="a 2D slice instead of a projection, e.g. z=0.3: the boxes the plane "
+                    "cuts and the mesh's cross-section")
+    tr.add_argument("--size", type=_size, default=None, metavar="WxH",
+                    help="figure size in pixels (default: from the panels)")
+    tr.add_argument("--max-leaf-size", type=_positive, default=None, metavar="N",
+                    help="max triangles per leaf (default: the structure's)")
+
+    bp = plots.add_parser("bench", help="MRays/s of hitscan bench --json files as bars",
+                          description="Draw the MRays/s of each structure and peer in bench "
+                          "files (the JSON of hitscan bench --json) as grouped bars: one "
+                          "panel per file and thread count, a group per ray kind, Embree and "
+                          "other peers hatched.")
+    bp.add_argument("bench", nargs="+", metavar="BENCH.json",
+                    help="JSON files written by hitscan bench --json")
+    bp.add_argument("-o", "--output", default="bench.png", metavar="PNG",
+                    help="output figure (default: bench.png)")
+    bp.add_argument("--size", type=_size, default=None, metavar="WxH",
+                    help="figure size in pixels (default: from the panels)")
+    bp.add_argument("--log", action="store_true",
+                    help="log MRays/s axis (default: when a panel spans more than 30x)")
+
     vf = sub.add_parser("viewfactor", help="view factors between groups of triangles",
                         description="Monte Carlo view factors F[i, j] between the patches "
                         "given by --groups (the share of what patch i emits diffusely that "
@@ -406,6 +446,8 @@ def _parser() -> argparse.ArgumentParser:
     st.set_defaults(run=_cmd_stats)
     b.set_defaults(run=_cmd_bench)
     c.set_defaults(run=_cmd_plot_cost)
+    tr.set_defaults(run=_cmd_plot_tree)
+    bp.set_defaults(run=_cmd_plot_bench)
     vf.set_defaults(run=_cmd_viewfactor)
     return p
 
@@ -665,6 +707,53 @@ def _cmd_plot_cost(args) -> int:
         print(f"wrote {args.save_costs}")
     if args.json:
         _write_json(args.json, {**analysis, "bench": results})
+    return 0
+
+
+def _plot_parse(parse, text):
+    try:
+        return parse(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _plot_levels(text: str) -> list[int]:
+    from .plot import parse_levels
+
+    return _plot_parse(parse_levels, text)
+
+
+def _plot_axis(text: str) -> int:
+    from .plot import parse_axis
+
+    return _plot_parse(parse_axis, text)
+
+
+def _plot_slice(text: str) -> tuple[int, float]:
+    from .plot import parse_slice
+
+    return _plot_parse(parse_slice, text)
+
+
+def _cmd_plot_tree(args) -> int:
+    from .plot import save_figure, tree_figure
+
+    options = {} if args.max_leaf_size is None else {"max_leaf_size": args.max_leaf_size}
+    fig = tree_figure(_load(args.scene), structure=args.structure, levels=args.levels,
+                      axis=args.axis, slice=args.slice, size_px=args.size, _where="plot tree",
+                      **options)
+    save_figure(fig, args.output)
+    print(f"wrote {args.output}")
+    return 0
+
+
+def _cmd_plot_bench(args) -> int:
+    from .plot import bench_figure, save_figure
+
+    fig = bench_figure(args.bench, size_px=args.size, log=True if args.log else None,
+                       _where="plot bench")
+    save_figure(fig, args.output)
+    print(f"wrote {args.output}")
     return 0
 
 
