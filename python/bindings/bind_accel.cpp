@@ -73,7 +73,16 @@ nb::object owned_array(std::vector<T> values, std::size_t rows, std::size_t cols
 }  // namespace
 
 void bind_accel(nb::module_& m) {
-  m.def("structures", &structures, "Names of every registered structure.");
+  m.def("structures", &structures, "Names of every structure that can be built here.");
+  m.def(
+      "structure_availability",
+      [] {
+        nb::dict d;
+        for (const auto& [name, why] : structure_availability())
+          d[name.c_str()] = why.empty() ? nb::none() : nb::cast(why);
+        return d;
+      },
+      "Every registered structure: None where it can be built here, else the reason.");
   m.def("kernels", &kernels,
         "Instruction sets this CPU runs the SIMD kernels for, narrowest first: the values of "
         "kernel= besides 'auto'.");

@@ -14,7 +14,7 @@
 from ._core import HitscanError, __version__
 from . import camera, cost_model
 from .api import (Hits, Mesh, Scene, TraversalCounters, TreeBoxes, build, kernels, presets,
-                  structures)
+                  structure_availability, structures)
 from .io import load
 from .radiosity import solve_radiosity
 from .renderer import render, render_timed, save_linear, save_png
@@ -23,5 +23,5 @@ from .viewfactor import view_factors
 
 __all__ = ["HitscanError", "Hits", "Mesh", "Scene", "TraversalCounters", "build", "camera",
            "cost_model", "kernels", "load", "load_scene", "presets", "render", "render_timed",
-           "save_linear", "save_png", "SceneDescription", "solve_radiosity", "structures",
-           "TreeBoxes", "view_factors", "__version__"]
+           "save_linear", "save_png", "SceneDescription", "solve_radiosity",
+           "structure_availability", "structures", "TreeBoxes", "view_factors", "__version__"]

@@ -20,8 +20,17 @@ _FACE_DTYPES = (np.int32, np.int64, np.uint32)
 
 
 def structures() -> list[str]:
-    """Names of every registered structure, e.g. ["naive", "bvh2.median"]."""
+    """Names of every structure that can be built here, e.g. ["naive", "bvh2.median"]
+    (structure_availability() also lists the others, with the reason)."""
     return list(_core.structures())
+
+
+def structure_availability() -> dict[str, str | None]:
+    """Every registered structure, usable here or not: {name: None} where it can be built,
+    {name: reason} where it cannot, e.g. {"cuda.bvh2": "hitscan was built without CUDA"} or
+    "no CUDA device: cudaGetDeviceCount returned ...". structures() lists only the usable
+    ones; building another raises HitscanError with its reason."""
+    return dict(_core.structure_availability())
 
 
 def kernels() -> list[str]:

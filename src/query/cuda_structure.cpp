@@ -12,6 +12,7 @@
 #include "cuda/device_bvh2.hpp"
 #include "layouts/gpu_bvh2.hpp"
 #include "metrics/tree_quality.hpp"
+#include "query/node_boxes.hpp"
 #include "traversal/batch.hpp"
 #include "traversal/gpu_bvh2.hpp"
 
@@ -81,6 +82,10 @@ class CudaBvh2Structure final : public Structure {
   }
   void fill_quality(AccelStats& s, ThreadPool& pool) const override {
     s.epo = end_point_overlap(bvh_, leaf_tris_, costs_, pool, threads_);
+  }
+  // The tree the flattened layout was made from: the same boxes (tested in test_cuda_host).
+  std::vector<NodeBox> node_boxes(const std::string&) const override {
+    return hitscan::node_boxes(bvh_);
   }
 
  private:
