@@ -1,8 +1,8 @@
 """Render the shared scenes (docs/scenes/*.toml over ../shared/scenes) in the renderer's
-modes, write the pictures and a contact sheet to docs/results/, and the render times to
-docs/results/render_times.{txt,json}.
+modes: every picture to out/gallery/, a contact sheet of them (half size) to
+docs/results/render_gallery.png, the render times to docs/results/render_times.{txt,json}.
 
-    python bench/render_gallery.py [--size 480x360] [--samples 32] [--out docs/results]
+    python bench/render_gallery.py [--size 480x360] [--samples 32] [--frames out/gallery]
 
 Every image is one `hitscan.render_timed` call on all cores; the times are wall times of the
 whole render (tracing plus numpy shading), with the share spent in the queries.
@@ -32,13 +32,17 @@ def main() -> int:
     p.add_argument("--size", default="480x360")
     p.add_argument("--samples", type=int, default=32, help="path: samples per pixel")
     p.add_argument("--light-samples", type=int, default=16)
-    p.add_argument("--out", default=os.path.join(HERE, "..", "docs", "results"))
+    p.add_argument("--out", default=os.path.join(HERE, "..", "docs", "results"),
+                   help="where the contact sheet and the times go")
+    p.add_argument("--frames", default=os.path.join(HERE, "..", "out", "gallery"),
+                   help="where the full-size pictures go")
     args = p.parse_args()
     w, h = (int(x) for x in args.size.split("x"))
     scene_dir = os.path.join(HERE, "..", "docs", "scenes")
     if not os.path.isdir(os.path.join(HERE, "..", "..", "shared", "scenes")):
         print("render_gallery: ../shared/scenes is missing", file=sys.stderr)
         return 1
+    os.makedirs(args.frames, exist_ok=True)
     rows, sheet = [], []
     for name in SCENES:
         desc = hitscan.load_scene(os.path.join(scene_dir, f"{name}.toml"))
@@ -52,7 +56,7 @@ def main() -> int:
                                            samples=args.samples if mode == "path" else None,
                                            light_samples=args.light_samples)
                 tag = f"{mode}" if mode != "heatmap" else f"heatmap_{structure}"
-                path = os.path.join(args.out, f"render_{name}_{tag}.png")
+                path = os.path.join(args.frames, f"render_{name}_{tag}.png")
                 save_png(res.image, path)
                 line.append(res.image)
                 rows.append(dict(scene=name, mode=mode, structure=structure, width=w, height=h,
