@@ -674,11 +674,22 @@ def _box(lo, hi):
 
 
 def _vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    import trimesh
-
-    tm = trimesh.Trimesh(vertices, faces, process=False)
-    n = np.array(tm.vertex_normals, dtype=np.float64)
-    return _unit_rows(n)
+    """Unit vertex normals: the sum of the unit normals of the faces around each vertex,
+    weighted by the face's angle at that vertex (zero for vertices of no proper triangle).
+    In numpy: trimesh's own sums take 18 s on the bunny where scipy is not installed."""
+    v = np.asarray(vertices, np.float64)
+    f = np.asarray(faces, np.int64)
+    corners = v[f]                                          # (F, 3, 3)
+    face_n = _unit_rows(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]))
+    out = np.zeros_like(v)
+    for k in range(3):
+        a = _unit_rows(corners[:, (k + 1) % 3] - corners[:, k])
+        b = _unit_rows(corners[:, (k + 2) % 3] - corners[:, k])
+        angle = np.arccos(np.clip(np.einsum("ij,ij->i", a, b), -1.0, 1.0))
+        weighted = face_n * angle[:, None]
+        for c in range(3):
+            out[:, c] += np.bincount(f[:, k], weights=weighted[:, c], minlength=len(v))
+    return _unit_rows(out)
 
 
 def _unit_rows(n: np.ndarray) -> np.ndarray:
