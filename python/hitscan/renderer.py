@@ -80,7 +80,7 @@ def _world(scene, structure, threads):
     """A World from a built Scene (its mesh, default material), a SceneDescription, a World,
     or anything load_scene reads (file path, bundled name, Mesh, trimesh)."""
     from .api import Scene, build
-    from .scene_file import SceneDescription, load_scene
+    from .scene_file import load_scene
     from .world import World
 
     if isinstance(scene, World):
@@ -90,7 +90,7 @@ def _world(scene, structure, threads):
             raise _error(f"structure = {structure!r} but the scene is built as "
                          f"{scene.structure!r}; pass the mesh or the scene file instead")
         return World(load_scene(scene.mesh), scene)
-    desc = scene if isinstance(scene, SceneDescription) else load_scene(scene)
+    desc = load_scene(scene)   # a SceneDescription passes through
     built = build(desc.mesh, structure=structure, threads=0 if threads is None else threads)
     return World(desc, built)
 

@@ -61,6 +61,7 @@ import numpy as np
 from ._core import HitscanError
 from .api import Mesh
 from .camera import UP, Camera
+from .sampling import unit
 
 _DATA = os.path.join(os.path.dirname(__file__), "data")
 
@@ -504,9 +505,8 @@ class _Reader:
             import trimesh
 
             ico = trimesh.creation.icosphere(subdivisions=sub, radius=1.0)
-            unit = np.asarray(ico.vertices, np.float64)
-            unit /= np.linalg.norm(unit, axis=1, keepdims=True)
-            return center + radius * unit, np.asarray(ico.faces), unit
+            on_sphere = unit(np.asarray(ico.vertices, np.float64))
+            return center + radius * on_sphere, np.asarray(ico.faces), on_sphere
         if shape == "quad":
             self.keys(path, spec, _OBJECT_KEYS + ("corner", "edge_u", "edge_v"),
                       ("corner", "edge_u", "edge_v"), _SMOOTH_HINT)
@@ -680,28 +680,23 @@ def _vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     v = np.asarray(vertices, np.float64)
     f = np.asarray(faces, np.int64)
     corners = v[f]                                          # (F, 3, 3)
-    face_n = _unit_rows(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]))
+    face_n = unit(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]))
     out = np.zeros_like(v)
     for k in range(3):
-        a = _unit_rows(corners[:, (k + 1) % 3] - corners[:, k])
-        b = _unit_rows(corners[:, (k + 2) % 3] - corners[:, k])
+        a = unit(corners[:, (k + 1) % 3] - corners[:, k])
+        b = unit(corners[:, (k + 2) % 3] - corners[:, k])
         angle = np.arccos(np.clip(np.einsum("ij,ij->i", a, b), -1.0, 1.0))
         weighted = face_n * angle[:, None]
         for c in range(3):
             out[:, c] += np.bincount(f[:, k], weights=weighted[:, c], minlength=len(v))
-    return _unit_rows(out)
-
-
-def _unit_rows(n: np.ndarray) -> np.ndarray:
-    length = np.linalg.norm(n, axis=1, keepdims=True)
-    return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+    return unit(out)
 
 
 def _apply(linear, offset, verts, faces, normals):
     """Transform positions (L p + t) and normals (L^-T n); a mirroring L also reverses the
     winding, so cross(v1 - v0, v2 - v0) stays on the side the normals point to."""
     verts = verts @ linear.T + offset
-    normals = _unit_rows(normals @ np.linalg.inv(linear))
+    normals = unit(normals @ np.linalg.inv(linear))
     if np.linalg.det(linear) < 0:
         faces = faces[:, ::-1]
     return verts, faces, normals
@@ -763,7 +758,7 @@ def scene_from_mesh(mesh: Any, name: str = "mesh", path: str | None = None) -> S
         normals = _vertex_normals(v, f)
     else:  # trimesh.Trimesh: keep the normals it carries
         v, f = np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces)
-        normals = _unit_rows(np.array(mesh.vertex_normals, dtype=np.float64))
+        normals = unit(np.array(mesh.vertex_normals, dtype=np.float64))
     return _assemble([(name, v, f, normals, 0)], [DEFAULT_MATERIAL], [], None, path, name)
 
 

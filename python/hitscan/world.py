@@ -3,7 +3,7 @@ arrays, shading normals, lights (point lights and emissive triangles), and the s
 interaction at a batch of hits.
 
     world = World(description, scene)         # a SceneDescription and its built Scene
-    surf = world.surface(origins, directions, hits)   # points, normals, materials of the hits
+    surf = world.surface(directions, hits)    # points, normals, materials of the hits
     radiance = world.direct_light(surf, rng, samples=4)   # next-event estimation (shadow rays)
 
 Emissive triangles are the area lights: a rectangular light of a scene file is two of them.
@@ -42,7 +42,6 @@ class Surface:
     front: np.ndarray      # (K,) bool: the ray hit the counter-clockwise (outer) side
     material: np.ndarray   # (K,) material ids
     kind: np.ndarray       # (K,) material kind codes
-    distance: np.ndarray   # (K,) distance from the ray origin to the hit
 
     def lifted(self, towards_normal: np.ndarray | bool, offset: float) -> np.ndarray:
         """Points moved offset along the geometric normal (or against it where
@@ -108,8 +107,7 @@ class World:
 
     # -- surfaces -------------------------------------------------------------------------
 
-    def surface(self, directions: np.ndarray, hits, origins: np.ndarray | None = None
-                ) -> Surface:
+    def surface(self, directions: np.ndarray, hits) -> Surface:
         """The surface interaction at the hits of rays with unit directions."""
         index = np.flatnonzero(hits.prim >= 0)
         prim = hits.prim[index].astype(np.int64)
@@ -136,11 +134,8 @@ class World:
             good = np.sum(interp * ng[s], axis=1) > 0
             normal[s[good]] = interp[good]
         flip = np.where(front, 1.0, -1.0)[:, None]
-        distance = (hits.t[index].astype(np.float64) *
-                    np.linalg.norm(np.asarray(directions, np.float64)[index], axis=1)
-                    if origins is None else np.linalg.norm(point - origins[index], axis=1))
         return Surface(index, prim, point, ng * flip, normal * flip, unit(d), front, material,
-                       self.kind[material], distance)
+                       self.kind[material])
 
     # -- next-event estimation ------------------------------------------------------------
 
