@@ -3,6 +3,7 @@
 //
 //   hitscan_bench_trace [scene.ply] [--soup N] [--rays N] [--runs N] [--threads N]
 //                       [--structures a,b,...] [--naive] [--json] [--list]
+//                       [--ray-file NAME=PATH ...]
 //
 // The scene is a shared-format PLY (../shared/scenes) or, when none is given, a generated
 // random soup. Ray types: "primary" (pinhole camera, coherent closest hit), "random" (random
@@ -10,13 +11,18 @@
 // to a point light). naive is skipped on large scenes unless --naive is given. Every
 // structure must find the same number of hits per ray type (exit status 1 otherwise); timings
 // are printed, never judged. --json prints one JSON object per line instead of the table.
+// --ray-file replaces the generated ray sets with rays from files in the format bench.py
+// writes for the Embree 3 peer ("HSRAYS01", see bench/embree3_peer.cpp): the exact rays of
+// `hitscan bench`, for profiling or callgrind on them (tools/dump_bench_rays.py writes them).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -37,6 +43,7 @@ struct Args {
   int runs = 5;
   unsigned threads = 0;
   std::vector<std::string> structures;  // empty: all registered
+  std::vector<std::pair<std::string, std::string>> ray_files;  // (name, path); empty: generated
   bool naive = false, json = false, list = false, packets = true;
 };
 
@@ -55,7 +62,7 @@ hitscan::BuildOptions options_for(const std::string& name, unsigned threads, boo
   std::fprintf(stderr,
                "hitscan_bench_trace: %s\nusage: hitscan_bench_trace [scene.ply] [--soup N] "
                "[--rays N] [--runs N] [--threads N] [--structures a,b] [--no-packets] [--naive] "
-               "[--json] [--list]\n(a structure may name its kernel: bvh8@avx2)\n",
+               "[--json] [--list] [--ray-file NAME=PATH]\n(a structure may name its kernel: bvh8@avx2)\n",
                why);
   std::exit(2);
 }
@@ -83,6 +90,11 @@ Args parse(int argc, char** argv) {
       std::stringstream list(value());
       for (std::string name; std::getline(list, name, ',');)
         if (!name.empty()) a.structures.push_back(name);
+    } else if (s == "--ray-file") {
+      const std::string v = value();
+      const std::size_t eq = v.find('=');
+      if (eq == std::string::npos || eq == 0) usage("--ray-file expects NAME=PATH");
+      a.ray_files.emplace_back(v.substr(0, eq), v.substr(eq + 1));
     } else if (s == "--naive") a.naive = true;
     else if (s == "--no-packets") a.packets = false;
     else if (s == "--json") a.json = true;
@@ -135,6 +147,30 @@ std::vector<RaySet> make_ray_sets(const ht::Scene& scene, std::size_t n) {
   return sets;
 }
 
+// One ray set from a "HSRAYS01" file: uint64 N, uint32 query (1 = occluded), uint32 0, then
+// float32 origins [N][3], directions [N][3], tmin [N], tmax [N].
+RaySet read_ray_file(const std::string& name, const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  char magic[8];
+  std::uint64_t n = 0;
+  std::uint32_t query = 0, reserved = 0;
+  f.read(magic, 8);
+  f.read(reinterpret_cast<char*>(&n), 8);
+  f.read(reinterpret_cast<char*>(&query), 4);
+  f.read(reinterpret_cast<char*>(&reserved), 4);
+  if (!f || std::memcmp(magic, "HSRAYS01", 8) != 0 || n > (std::uint64_t(1) << 32))
+    throw std::runtime_error(path + ": not a HSRAYS01 ray file");
+  RaySet set{name, {}, query == 1};
+  const auto read = [&](std::vector<float>& v, std::size_t count) {
+    v.resize(count);
+    f.read(reinterpret_cast<char*>(v.data()), std::streamsize(count * sizeof(float)));
+    if (!f) throw std::runtime_error(path + ": truncated ray file");
+  };
+  read(set.rays.origins, 3 * n), read(set.rays.directions, 3 * n);
+  read(set.rays.tmin, n), read(set.rays.tmax, n);
+  return set;
+}
+
 }  // namespace
 
 // The measured region, kept out of line under a C name so that bench/callgrind.sh can count
@@ -175,7 +211,9 @@ int main(int argc, char** argv) {
       for (const std::string& n : hitscan::structures())
         if (n != "naive" || args.naive || !large) names.push_back(n);
 
-    const std::vector<RaySet> sets = make_ray_sets(scene, args.rays);
+    std::vector<RaySet> sets;
+    if (args.ray_files.empty()) sets = make_ray_sets(scene, args.rays);
+    for (const auto& [name, path] : args.ray_files) sets.push_back(read_ray_file(name, path));
     if (!args.json) {
       std::printf("scene %s: %zu triangles, %zu vertices; median of %d runs, threads %u (0 = all)\n",
                   scene_name.c_str(), mesh.triangle_count(), mesh.vertices().size(), args.runs,

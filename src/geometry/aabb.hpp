@@ -41,6 +41,13 @@ HITSCAN_INLINE void split_cell(const Aabb& cell, int axis, float pos, Aabb& left
 /// 1 + 2 * gamma(3) with gamma(n) = n*eps / (1 - n*eps), eps = 2^-24 (Ize 2013).
 inline constexpr float robust_far_scale = 1.0f + 2.0f * (3.0f * 0x1p-24f) / (1.0f - 3.0f * 0x1p-24f);
 
+/// The far scale for kernels that fold it into the inverse direction, (p - o) * (inv * scale):
+/// one rounding more than (p - o) * inv * robust_far_scale, so the bound is taken with
+/// gamma(5) instead of gamma(3), still conservative, and the box test saves a multiply per
+/// plane (the wide kernels, wide_kernel.inl).
+inline constexpr float robust_far_scale_folded =
+    1.0f + 2.0f * (5.0f * 0x1p-24f) / (1.0f - 5.0f * 0x1p-24f);
+
 /// Per-ray data for the slab test. A zero direction component gives an infinite inverse; the
 /// 0 * inf = NaN of an origin lying exactly on a slab plane is then dropped by the NaN-ignoring
 /// comparisons below, which counts the ray as inside that slab (conservative, never a hole).

@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
+#include <cstring>
 
 #include "query/structure.hpp"
 #include "simd/cpu.hpp"
@@ -25,25 +27,74 @@ namespace {
   throw Error(code, std::string(where) + ": " + what);
 }
 
+// The checks of every query's rays run before any answer is written, in one thread, so they
+// are written as branch-free scans over blocks (which the compiler vectorizes) that only look
+// for the first bad element, to name it, once a block has one. The slow, exact loops below
+// each fast scan give the message.
+constexpr std::size_t check_block = 4096;
+
+/// True when any of the floats [0, n) is inf or NaN (exponent bits all set).
+bool any_non_finite(const float* x, std::size_t n) {
+  std::uint32_t bad = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    std::uint32_t bits;
+    std::memcpy(&bits, x + i, sizeof bits);
+    bad |= std::uint32_t((bits & 0x7f800000u) == 0x7f800000u);
+  }
+  return bad != 0;
+}
+
 void check_rows_finite(const float* rows, std::size_t count, const char* where, const char* name) {
-  for (std::size_t i = 0; i < count; ++i) {
-    const float* p = rows + 3 * i;
-    if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
-      fail(ErrorCode::non_finite, where,
-           std::string(name) + "[" + std::to_string(i) + "] = " + format_point(p) +
-               "; expected finite coordinates");
+  for (std::size_t begin = 0; begin < count; begin += check_block) {
+    const std::size_t end = std::min(count, begin + check_block);
+    if (!any_non_finite(rows + 3 * begin, 3 * (end - begin))) continue;
+    for (std::size_t i = begin; i < end; ++i) {
+      const float* p = rows + 3 * i;
+      if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
+        fail(ErrorCode::non_finite, where,
+             std::string(name) + "[" + std::to_string(i) + "] = " + format_point(p) +
+                 "; expected finite coordinates");
+    }
+  }
+}
+
+void check_nonzero_rows(const float* rows, std::size_t count, const char* where, const char* name) {
+  for (std::size_t begin = 0; begin < count; begin += check_block) {
+    const std::size_t end = std::min(count, begin + check_block);
+    std::uint32_t bad = 0;
+    for (std::size_t i = begin; i < end; ++i) {
+      const float* d = rows + 3 * i;
+      bad |= std::uint32_t((d[0] == 0.0f) & (d[1] == 0.0f) & (d[2] == 0.0f));
+    }
+    if (!bad) continue;
+    for (std::size_t i = begin; i < end; ++i) {
+      const float* d = rows + 3 * i;
+      if (d[0] == 0.0f && d[1] == 0.0f && d[2] == 0.0f)
+        fail(ErrorCode::invalid_ray, where,
+             std::string(name) + "[" + std::to_string(i) +
+                 "] = (0, 0, 0); expected a nonzero direction");
+    }
   }
 }
 
 void check_interval_bound(const float* values, std::size_t stride, std::size_t count,
                           const char* where, const char* name) {
   const std::size_t n = stride == 0 ? 1 : count;
-  for (std::size_t i = 0; i < n; ++i) {
-    const float x = values[i * stride];
-    if (std::isnan(x) || x < 0.0f)
-      fail(ErrorCode::invalid_ray, where,
-           std::string(name) + (stride == 0 ? "" : "[" + std::to_string(i) + "]") + " = " +
-               format_number(x) + "; expected a number >= 0 (inf allowed)");
+  for (std::size_t begin = 0; begin < n; begin += check_block) {
+    const std::size_t end = std::min(n, begin + check_block);
+    std::uint32_t bad = 0;
+    if (stride == 1)
+      for (std::size_t i = begin; i < end; ++i) bad |= std::uint32_t(!(values[i] >= 0.0f));
+    else
+      bad = 1;  // a broadcast value, or an unusual stride: the exact loop decides
+    if (!bad) continue;
+    for (std::size_t i = begin; i < end; ++i) {
+      const float x = values[i * stride];
+      if (std::isnan(x) || x < 0.0f)
+        fail(ErrorCode::invalid_ray, where,
+             std::string(name) + (stride == 0 ? "" : "[" + std::to_string(i) + "]") + " = " +
+                 format_number(x) + "; expected a number >= 0 (inf allowed)");
+    }
   }
 }
 
@@ -53,12 +104,7 @@ void validate_rays(const RayBatchView& rays, const char* where) {
   if (rays.count == 0) return;
   check_rows_finite(rays.origins, rays.count, where, "origins");
   check_rows_finite(rays.directions, rays.count, where, "directions");
-  for (std::size_t i = 0; i < rays.count; ++i) {
-    const float* d = rays.directions + 3 * i;
-    if (d[0] == 0.0f && d[1] == 0.0f && d[2] == 0.0f)
-      fail(ErrorCode::invalid_ray, where,
-           "directions[" + std::to_string(i) + "] = (0, 0, 0); expected a nonzero direction");
-  }
+  check_nonzero_rows(rays.directions, rays.count, where, "directions");
   check_interval_bound(rays.tmin, rays.tmin_stride, rays.count, where, "tmin");
   check_interval_bound(rays.tmax, rays.tmax_stride, rays.count, where, "tmax");
 }

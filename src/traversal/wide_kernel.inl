@@ -9,15 +9,15 @@
 /// Per-ray constants of the box test, broadcast to N lanes.
 template <int N>
 struct WideBoxRay {
-  Vec<N> org[3], inv[3];
+  Vec<N> org[3], inv[3], inv_far[3];  // inv_far: inv * robust_far_scale_folded
   std::uint32_t near_row[3], far_row[3];  // byte offsets of the near/far planes' rows in a node
 
-  static HITSCAN_INLINE WideBoxRay make(Vec3f o, Vec3f d) {
-    const BoxRay br = BoxRay::make(o, d);
+  static HITSCAN_INLINE WideBoxRay make(const BoxRay& br) {
     WideBoxRay r;
     for (int a = 0; a < 3; ++a) {
       r.org[a] = Vec<N>::set1(br.org[a]);
       r.inv[a] = Vec<N>::set1(br.inv_dir[a]);
+      r.inv_far[a] = Vec<N>::set1(br.inv_dir[a] * robust_far_scale_folded);
       const std::uint32_t lo = std::uint32_t(a * N * sizeof(float));
       const std::uint32_t hi = std::uint32_t((3 + a) * N * sizeof(float));
       r.near_row[a] = br.negative[a] ? hi : lo;
@@ -34,12 +34,11 @@ HITSCAN_INLINE unsigned intersect_children(const WideNode<N>& node, const WideBo
                                            float tmin, float tmax, Vec<N>& t_near) {
   const char* base = reinterpret_cast<const char*>(&node);
   Vec<N> t0 = Vec<N>::set1(tmin), t1 = Vec<N>::set1(tmax);
-  const Vec<N> scale = Vec<N>::set1(robust_far_scale);
   for (int a = 0; a < 3; ++a) {
     const Vec<N> near_plane = Vec<N>::load(reinterpret_cast<const float*>(base + r.near_row[a]));
     const Vec<N> far_plane = Vec<N>::load(reinterpret_cast<const float*>(base + r.far_row[a]));
     t0 = max_of((near_plane - r.org[a]) * r.inv[a], t0);
-    t1 = min_of((far_plane - r.org[a]) * r.inv[a] * scale, t1);
+    t1 = min_of((far_plane - r.org[a]) * r.inv_far[a], t1);
   }
   t_near = t0;
   return mask_le(t0, t1);
@@ -178,15 +177,19 @@ HITSCAN_INLINE void trace_wide_from(const BvhN<N>& bvh, const WatertightRay& wr,
   }
 }
 
-template <typename Policy, int KZ, int N, typename Counters>
-HITSCAN_INLINE void trace_wide(const BvhN<N>& bvh, const WatertightRay& wr, RayQuery& q,
-                               Counters& counters) {
-  // The root box first, in scalar: rays that miss the scene cost one box test.
+/// One ray from the root: the root box first, in scalar, so that a ray that misses the scene
+/// costs one box test (and none of the watertight set-up).
+template <typename Policy, int N, typename Counters>
+HITSCAN_INLINE void trace_wide(const BvhN<N>& bvh, RayQuery& q, Counters& counters) {
   float t_root;
   counters.box();
-  if (!intersect_box(BoxRay::make(q.org, q.dir), bvh.root_box, q.tmin, q.tmax, t_root)) return;
-  trace_wide_from<Policy, KZ>(bvh, wr, WideBoxRay<N>::make(q.org, q.dir),
-                              WideTriangleRay::make(wr), q, counters, WideEntry{0, 0, t_root});
+  const BoxRay br = BoxRay::make(q.org, q.dir);
+  if (!intersect_box(br, bvh.root_box, q.tmin, q.tmax, t_root)) return;
+  const WatertightRay wr = WatertightRay::make(q.org, q.dir);
+  with_dominant_axis(wr, [&]<int KZ>() {
+    trace_wide_from<Policy, KZ>(bvh, wr, WideBoxRay<N>::make(br), WideTriangleRay::make(wr), q,
+                                counters, WideEntry{0, 0, t_root});
+  });
 }
 
 template <typename Policy, int N, typename Counters>
@@ -198,14 +201,7 @@ void trace_wide_batch(const BvhN<N>& bvh, const RayBatchView& rays, std::size_t 
     return;
   }
   trace_batch<Policy, Counters>(rays, begin, end, hits, out, counters,
-                                [&](RayQuery& q, Counters& c) {
-                                  const WatertightRay wr = WatertightRay::make(q.org, q.dir);
-                                  switch (wr.kz) {
-                                    case 0: trace_wide<Policy, 0>(bvh, wr, q, c); break;
-                                    case 1: trace_wide<Policy, 1>(bvh, wr, q, c); break;
-                                    default: trace_wide<Policy, 2>(bvh, wr, q, c); break;
-                                  }
-                                });
+                                [&](RayQuery& q, Counters& c) { trace_wide<Policy>(bvh, q, c); });
 }
 
 template <int N>

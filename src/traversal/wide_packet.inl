@@ -20,40 +20,109 @@ HITSCAN_INLINE void count_lanes(Counters* counters, unsigned mask, void (Counter
     for (; mask; mask &= mask - 1) (counters[__builtin_ctz(mask)].*what)();
 }
 
-/// True when the 16 rays can travel as a packet: same direction signs, same dominant axis.
-HITSCAN_INLINE bool coherent(const RayQuery* q, const WatertightRay* wr) {
-  for (int l = 1; l < packet_size; ++l)
-    if (wr[l].kz != wr[0].kz || std::signbit(q[l].dir.x) != std::signbit(q[0].dir.x) ||
-        std::signbit(q[l].dir.y) != std::signbit(q[0].dir.y) ||
-        std::signbit(q[l].dir.z) != std::signbit(q[0].dir.z))
-      return false;
-  return true;
-}
+/// 16 consecutive rays of a batch in SoA form with the per-ray constants of the box and
+/// watertight tests and the root box test, all computed lane by lane in straight-line loops
+/// that the compiler vectorizes (16 divisions in one instruction instead of 16 scalar ones,
+/// no branch on the dominant axis). Rays that miss the root box then cost almost nothing.
+struct alignas(64) PacketRays {
+  float org[3][packet_size], dir[3][packet_size], inv[3][packet_size];
+  float tmin[packet_size], tmax[packet_size], t_root[packet_size];
+  float sx[packet_size], sy[packet_size], sz[packet_size];
+  std::int32_t kz[packet_size];
+  std::uint32_t sign[packet_size];  // direction sign bits (x: 1, y: 2, z: 4) | kz << 3
+  unsigned enters;                  // rays that enter the root box within [tmin, tmax]
+
+  HITSCAN_INLINE void load(const RayBatchView& rays, std::size_t first, const Aabb& root) {
+    for (int l = 0; l < packet_size; ++l) {
+      const std::size_t i = first + std::size_t(l);
+      for (int a = 0; a < 3; ++a) {
+        org[a][l] = rays.origins[3 * i + std::size_t(a)];
+        dir[a][l] = rays.directions[3 * i + std::size_t(a)];
+      }
+      tmin[l] = rays.t_min(i), tmax[l] = rays.t_max(i);
+    }
+    // The operations of BoxRay::make, WatertightRay::make and intersect_box, per lane.
+    std::uint32_t entered[packet_size];
+    for (int l = 0; l < packet_size; ++l) {
+      const float dx = dir[0][l], dy = dir[1][l], dz = dir[2][l];
+      const float ax = std::abs(dx), ay = std::abs(dy), az = std::abs(dz);
+      const int k = (ax >= ay && ax >= az) ? 0 : (ay >= az ? 1 : 2);  // largest_axis
+      const float dk = k == 0 ? dx : k == 1 ? dy : dz;
+      const float dkx = k == 0 ? dy : k == 1 ? dz : dx, dky = k == 0 ? dz : k == 1 ? dx : dy;
+      kz[l] = k;
+      sx[l] = dkx / dk, sy[l] = dky / dk, sz[l] = 1.0f / dk;
+      const bool nx = std::signbit(dx), ny = std::signbit(dy), nz = std::signbit(dz);
+      sign[l] = std::uint32_t(nx) | std::uint32_t(ny) << 1 | std::uint32_t(nz) << 2 |
+                std::uint32_t(k) << 3;
+      float t0 = tmin[l], t1 = tmax[l];
+      const float lo[3] = {root.lo.x, root.lo.y, root.lo.z}, hi[3] = {root.hi.x, root.hi.y, root.hi.z};
+      const bool neg[3] = {nx, ny, nz};
+      const float d[3] = {dx, dy, dz};
+      for (int a = 0; a < 3; ++a) {
+        const float inv_a = 1.0f / d[a];
+        inv[a][l] = inv_a;
+        const float near = ((neg[a] ? hi[a] : lo[a]) - org[a][l]) * inv_a;
+        const float far = ((neg[a] ? lo[a] : hi[a]) - org[a][l]) * inv_a * robust_far_scale;
+        t0 = near > t0 ? near : t0;
+        t1 = far < t1 ? far : t1;
+      }
+      t_root[l] = t0;
+      entered[l] = t0 <= t1 ? 1u : 0u;
+    }
+    enters = 0;
+    for (int l = 0; l < packet_size; ++l) enters |= entered[l] << l;
+  }
+
+  /// True when the rays of `lanes` share their direction signs and dominant axis.
+  HITSCAN_INLINE bool coherent(unsigned lanes) const {
+    const std::uint32_t first = sign[__builtin_ctz(lanes)];
+    unsigned same = 0;
+    for (int l = 0; l < packet_size; ++l) same |= std::uint32_t(sign[l] == first) << l;
+    return (same & lanes) == lanes;
+  }
+
+  HITSCAN_INLINE RayQuery query(int l) const {
+    RayQuery q;
+    q.org = {org[0][l], org[1][l], org[2][l]};
+    q.dir = {dir[0][l], dir[1][l], dir[2][l]};
+    q.tmin = tmin[l], q.tmax = tmax[l];
+    return q;
+  }
+  HITSCAN_INLINE WatertightRay watertight(int l) const {
+    WatertightRay r;
+    r.org = {org[0][l], org[1][l], org[2][l]};
+    r.kz = kz[l], r.sx = sx[l], r.sy = sy[l], r.sz = sz[l];
+    return r;
+  }
+  HITSCAN_INLINE BoxRay box_ray(int l) const {
+    return {{org[0][l], org[1][l], org[2][l]},
+            {inv[0][l], inv[1][l], inv[2][l]},
+            {bool(sign[l] & 1u), bool(sign[l] & 2u), bool(sign[l] & 4u)}};
+  }
+};
 
 struct alignas(64) PacketEntry {
   float t_near[packet_size];  // per ray: entry distance into the box
   std::uint32_t child, blocks, mask;
 };
 
+/// The rays `lanes` of p (all entering the root box, coherent) as one packet; q, wr and
+/// counters are per lane, q[l].tmax is the ray's tmax on return.
 template <typename Policy, int KZ, int N, typename Counters>
-HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, RayQuery* q, const WatertightRay* wr,
-                                 Counters* counters) {
+HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lanes, RayQuery* q,
+                                 const WatertightRay* wr, Counters* counters) {
   using V = Vec<packet_size>;
   constexpr int KX = (KZ + 1) % 3, KY = (KZ + 2) % 3;
-  alignas(64) float org[3][packet_size], inv[3][packet_size], tmin[packet_size],
-      tmax[packet_size], sx[packet_size], sy[packet_size], sz[packet_size];
-  for (int l = 0; l < packet_size; ++l) {
-    const BoxRay br = BoxRay::make(q[l].org, q[l].dir);
-    for (int a = 0; a < 3; ++a) org[a][l] = br.org[a], inv[a][l] = br.inv_dir[a];
-    tmin[l] = q[l].tmin, tmax[l] = q[l].tmax;
-    sx[l] = wr[l].sx, sy[l] = wr[l].sy, sz[l] = wr[l].sz;
-  }
-  const V o[3] = {V::load(org[0]), V::load(org[1]), V::load(org[2])};
-  const V id[3] = {V::load(inv[0]), V::load(inv[1]), V::load(inv[2])};
-  const V vtmin = V::load(tmin), vsx = V::load(sx), vsy = V::load(sy), vsz = V::load(sz);
-  const V scale = V::set1(robust_far_scale), zero = V::set1(0.0f);
-  const BoxRay signs = BoxRay::make(q[0].org, q[0].dir);
-  const bool negative[3] = {signs.negative[0], signs.negative[1], signs.negative[2]};
+  float* const tmax = p.tmax;
+  const float* const tmin = p.tmin;
+  const V o[3] = {V::load(p.org[0]), V::load(p.org[1]), V::load(p.org[2])};
+  const V id[3] = {V::load(p.inv[0]), V::load(p.inv[1]), V::load(p.inv[2])};
+  const V scale = V::set1(robust_far_scale_folded);
+  const V id_far[3] = {id[0] * scale, id[1] * scale, id[2] * scale};
+  const V vtmin = V::load(p.tmin), vsx = V::load(p.sx), vsy = V::load(p.sy), vsz = V::load(p.sz);
+  const V zero = V::set1(0.0f);
+  const std::uint32_t signs = p.sign[__builtin_ctz(lanes)];
+  const bool negative[3] = {bool(signs & 1u), bool(signs & 2u), bool(signs & 4u)};
 
   // Slab test of one box (given by its planes) against the rays of mask.
   const auto intersect_planes = [&](const float* lo, const float* hi, unsigned mask, V& t_near) {
@@ -61,25 +130,16 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, RayQuery* q, const Watertig
     for (int a = 0; a < 3; ++a) {
       const float near_plane = negative[a] ? hi[a] : lo[a], far_plane = negative[a] ? lo[a] : hi[a];
       t0 = max_of((V::set1(near_plane) - o[a]) * id[a], t0);
-      t1 = min_of((V::set1(far_plane) - o[a]) * id[a] * scale, t1);
+      t1 = min_of((V::set1(far_plane) - o[a]) * id_far[a], t1);
     }
     t_near = t0;
     return mask_le(t0, t1) & mask;
   };
 
   PacketEntry stack[wide_max_depth * (N - 1) + 1];
-  std::size_t top = 0;
-  {
-    const float lo[3] = {bvh.root_box.lo.x, bvh.root_box.lo.y, bvh.root_box.lo.z};
-    const float hi[3] = {bvh.root_box.hi.x, bvh.root_box.hi.y, bvh.root_box.hi.z};
-    count_lanes(counters, 0xffffu, &Counters::box);
-    V t_root;
-    const unsigned mask = intersect_planes(lo, hi, 0xffffu, t_root);
-    if (!mask) return;
-    t_root.store(stack[0].t_near);
-    stack[0].child = 0, stack[0].blocks = 0, stack[0].mask = mask;
-    top = 1;
-  }
+  std::memcpy(stack[0].t_near, p.t_root, sizeof(p.t_root));  // the root test was done by load()
+  stack[0].child = 0, stack[0].blocks = 0, stack[0].mask = lanes;
+  std::size_t top = 1;
   unsigned alive = 0xffffu;  // AnyHit: rays not yet blocked
   while (top > 0) {
     --top;
@@ -91,7 +151,7 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, RayQuery* q, const Watertig
       for (unsigned m = active; m; m &= m - 1) {
         const int l = __builtin_ctz(m);
         q[l].tmax = tmax[l];
-        trace_wide_from<Policy, KZ>(bvh, wr[l], WideBoxRay<N>::make(q[l].org, q[l].dir),
+        trace_wide_from<Policy, KZ>(bvh, wr[l], WideBoxRay<N>::make(p.box_ray(l)),
                                     WideTriangleRay::make(wr[l]), q[l], counters[l],
                                     WideEntry{child, blocks, stack[top].t_near[l]});
         tmax[l] = q[l].tmax;
@@ -177,36 +237,43 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, RayQuery* q, const Watertig
     }
     if (Policy::stop_at_first_hit && !alive) break;
   }
-  for (int l = 0; l < packet_size; ++l) q[l].tmax = tmax[l];
+  for (unsigned m = lanes; m; m &= m - 1) q[__builtin_ctz(m)].tmax = tmax[__builtin_ctz(m)];
 }
 
-/// Rays [begin, end) in groups of 16 consecutive rays: a coherent group travels as a packet,
-/// any other ray alone. Counted runs take the same paths.
+/// Rays [begin, end) in groups of 16 consecutive rays: set up and tested against the root box
+/// together; those that enter it travel as a packet when they are coherent, else alone.
+/// Counted runs take the same paths.
 template <typename Policy, int N, typename Counters>
 void trace_wide_batch_packets(const BvhN<N>& bvh, const RayBatchView& rays, std::size_t begin,
                               std::size_t end, const HitBatchView& hits, std::uint8_t* out,
                               const CounterBatchView* counters) {
   std::size_t i = begin;
+  PacketRays p;
   for (; i + packet_size <= end; i += packet_size) {
+    p.load(rays, i, bvh.root_box);
     RayQuery q[packet_size];
     WatertightRay wr[packet_size];
     Counters c[packet_size];
-    for (int l = 0; l < packet_size; ++l) {
-      q[l] = ray_query(rays, i + std::size_t(l));
-      wr[l] = WatertightRay::make(q[l].org, q[l].dir);
-    }
-    if (coherent(q, wr)) {
-      switch (wr[0].kz) {
-        case 0: trace_packet<Policy, 0>(bvh, q, wr, c); break;
-        case 1: trace_packet<Policy, 1>(bvh, q, wr, c); break;
-        default: trace_packet<Policy, 2>(bvh, q, wr, c); break;
-      }
-    } else {
-      for (int l = 0; l < packet_size; ++l) {
-        switch (wr[l].kz) {
-          case 0: trace_wide<Policy, 0>(bvh, wr[l], q[l], c[l]); break;
-          case 1: trace_wide<Policy, 1>(bvh, wr[l], q[l], c[l]); break;
-          default: trace_wide<Policy, 2>(bvh, wr[l], q[l], c[l]); break;
+    count_lanes(c, 0xffffu, &Counters::box);  // the root box
+    for (int l = 0; l < packet_size; ++l) q[l] = p.query(l);
+    const unsigned enters = p.enters;
+    if (enters) {
+      for (unsigned m = enters; m; m &= m - 1) wr[__builtin_ctz(m)] = p.watertight(__builtin_ctz(m));
+      if (__builtin_popcount(enters) >= packet_min_active && p.coherent(enters)) {
+        switch (wr[__builtin_ctz(enters)].kz) {
+          case 0: trace_packet<Policy, 0>(bvh, p, enters, q, wr, c); break;
+          case 1: trace_packet<Policy, 1>(bvh, p, enters, q, wr, c); break;
+          default: trace_packet<Policy, 2>(bvh, p, enters, q, wr, c); break;
+        }
+      } else {
+        for (unsigned m = enters; m; m &= m - 1) {
+          const int l = __builtin_ctz(m);
+          const auto trace = [&]<int KZ>() {
+            trace_wide_from<Policy, KZ>(bvh, wr[l], WideBoxRay<N>::make(p.box_ray(l)),
+                                        WideTriangleRay::make(wr[l]), q[l], c[l],
+                                        WideEntry{0, 0, p.t_root[l]});
+          };
+          with_dominant_axis(wr[l], trace);
         }
       }
     }
