@@ -240,6 +240,18 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lan
   for (unsigned m = lanes; m; m &= m - 1) q[__builtin_ctz(m)].tmax = tmax[__builtin_ctz(m)];
 }
 
+/// One lane of p alone, from the root (whose test p has done); out of line, so that the
+/// packet loop stays small.
+template <typename Policy, int N, typename Counters>
+[[gnu::noinline]] void trace_lane(const BvhN<N>& bvh, const PacketRays& p, int l, RayQuery* q,
+                                  const WatertightRay* wr, Counters* c) {
+  with_dominant_axis(wr[l], [&]<int KZ>() {
+    trace_wide_from<Policy, KZ>(bvh, wr[l], WideBoxRay<N>::make(p.box_ray(l)),
+                                WideTriangleRay::make(wr[l]), q[l], c[l],
+                                WideEntry{0, 0, p.t_root[l]});
+  });
+}
+
 /// Rays [begin, end) in groups of 16 consecutive rays: set up and tested against the root box
 /// together; those that enter it travel as a packet when they are coherent, else alone.
 /// Counted runs take the same paths.
@@ -266,15 +278,7 @@ void trace_wide_batch_packets(const BvhN<N>& bvh, const RayBatchView& rays, std:
           default: trace_packet<Policy, 2>(bvh, p, enters, q, wr, c); break;
         }
       } else {
-        for (unsigned m = enters; m; m &= m - 1) {
-          const int l = __builtin_ctz(m);
-          const auto trace = [&]<int KZ>() {
-            trace_wide_from<Policy, KZ>(bvh, wr[l], WideBoxRay<N>::make(p.box_ray(l)),
-                                        WideTriangleRay::make(wr[l]), q[l], c[l],
-                                        WideEntry{0, 0, p.t_root[l]});
-          };
-          with_dominant_axis(wr[l], trace);
-        }
+        for (unsigned m = enters; m; m &= m - 1) trace_lane<Policy>(bvh, p, __builtin_ctz(m), q, wr, c);
       }
     }
     for (int l = 0; l < packet_size; ++l)
