@@ -2,8 +2,10 @@
 // thread pool in chunks of rays (dynamic scheduling: rays cost very different amounts).
 #include "hitscan/accel.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <exception>
 #include <mutex>
 #include <vector>
 
@@ -48,12 +50,37 @@ Accel Accel::build(Mesh mesh, const BuildOptions& options) {
 
 namespace {
 
+// Every ray is checked before any answer is written, in chunks of rays: over the pool for
+// large batches (the check reads as many bytes as the queries, and at 2 threads a serial
+// check took a fifth of the time of camera rays). The error reported is the first one of the
+// lowest chunk with an error, whatever the thread count.
+void validate_batch(const RayBatchView& rays, const char* where, unsigned threads) {
+  constexpr std::size_t grain = std::size_t(1) << 15;
+  if (rays.count <= grain || threads == 1) {
+    for (std::size_t b = 0; b < rays.count; b += grain)
+      validate_rays(rays, where, b, std::min(rays.count, b + grain));
+    return;
+  }
+  std::mutex mutex;
+  std::size_t failed_at = rays.count;
+  std::exception_ptr error;
+  ThreadPool::global().parallel_for(rays.count, grain, threads, [&](std::size_t b, std::size_t e) {
+    try {
+      validate_rays(rays, where, b, e);
+    } catch (const Error&) {
+      const std::lock_guard<std::mutex> lock(mutex);
+      if (b < failed_at) failed_at = b, error = std::current_exception();
+    }
+  });
+  if (error) std::rethrow_exception(error);
+}
+
 // The one batch loop behind the four queries: validate every ray, then chunks over the pool,
 // of the size the structure asks for.
 template <typename Trace>
 void run_batch(const Structure& structure, const RayBatchView& rays, const char* where,
                const QueryOptions& options, Trace trace) {
-  validate_rays(rays, where);
+  validate_batch(rays, where, options.threads);
   ThreadPool::global().parallel_for(rays.count, structure.ray_grain(rays.count), options.threads,
                                     trace);
 }

@@ -44,8 +44,9 @@ bool any_non_finite(const float* x, std::size_t n) {
   return bad != 0;
 }
 
-void check_rows_finite(const float* rows, std::size_t count, const char* where, const char* name) {
-  for (std::size_t begin = 0; begin < count; begin += check_block) {
+void check_rows_finite(const float* rows, std::size_t first, std::size_t count, const char* where,
+                       const char* name) {
+  for (std::size_t begin = first; begin < count; begin += check_block) {
     const std::size_t end = std::min(count, begin + check_block);
     if (!any_non_finite(rows + 3 * begin, 3 * (end - begin))) continue;
     for (std::size_t i = begin; i < end; ++i) {
@@ -58,8 +59,9 @@ void check_rows_finite(const float* rows, std::size_t count, const char* where, 
   }
 }
 
-void check_nonzero_rows(const float* rows, std::size_t count, const char* where, const char* name) {
-  for (std::size_t begin = 0; begin < count; begin += check_block) {
+void check_nonzero_rows(const float* rows, std::size_t first, std::size_t count, const char* where,
+                        const char* name) {
+  for (std::size_t begin = first; begin < count; begin += check_block) {
     const std::size_t end = std::min(count, begin + check_block);
     std::uint32_t bad = 0;
     for (std::size_t i = begin; i < end; ++i) {
@@ -77,10 +79,10 @@ void check_nonzero_rows(const float* rows, std::size_t count, const char* where,
   }
 }
 
-void check_interval_bound(const float* values, std::size_t stride, std::size_t count,
-                          const char* where, const char* name) {
-  const std::size_t n = stride == 0 ? 1 : count;
-  for (std::size_t begin = 0; begin < n; begin += check_block) {
+void check_interval_bound(const float* values, std::size_t stride, std::size_t first,
+                          std::size_t count, const char* where, const char* name) {
+  const std::size_t n = stride == 0 ? std::min<std::size_t>(first + 1, 1) : count;
+  for (std::size_t begin = first; begin < n; begin += check_block) {
     const std::size_t end = std::min(n, begin + check_block);
     std::uint32_t bad = 0;
     if (stride == 1)
@@ -100,13 +102,18 @@ void check_interval_bound(const float* values, std::size_t stride, std::size_t c
 
 }  // namespace
 
+void validate_rays(const RayBatchView& rays, const char* where, std::size_t begin,
+                   std::size_t end) {
+  if (begin >= end) return;
+  check_rows_finite(rays.origins, begin, end, where, "origins");
+  check_rows_finite(rays.directions, begin, end, where, "directions");
+  check_nonzero_rows(rays.directions, begin, end, where, "directions");
+  check_interval_bound(rays.tmin, rays.tmin_stride, begin, end, where, "tmin");
+  check_interval_bound(rays.tmax, rays.tmax_stride, begin, end, where, "tmax");
+}
+
 void validate_rays(const RayBatchView& rays, const char* where) {
-  if (rays.count == 0) return;
-  check_rows_finite(rays.origins, rays.count, where, "origins");
-  check_rows_finite(rays.directions, rays.count, where, "directions");
-  check_nonzero_rows(rays.directions, rays.count, where, "directions");
-  check_interval_bound(rays.tmin, rays.tmin_stride, rays.count, where, "tmin");
-  check_interval_bound(rays.tmax, rays.tmax_stride, rays.count, where, "tmax");
+  validate_rays(rays, where, 0, rays.count);
 }
 
 void validate_build_options(const BuildOptions& options, const char* where) {

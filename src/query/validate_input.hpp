@@ -18,6 +18,9 @@ std::string format_point(const float* p);
 
 /// Origins and directions finite, directions nonzero, tmin/tmax neither NaN nor negative.
 void validate_rays(const RayBatchView& rays, const char* where);
+/// The same for rays [begin, end) only (a broadcast tmin/tmax is checked with begin == 0).
+void validate_rays(const RayBatchView& rays, const char* where, std::size_t begin,
+                   std::size_t end);
 /// Structure name known, option values in range.
 void validate_build_options(const BuildOptions& options, const char* where);
 

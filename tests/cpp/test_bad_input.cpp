@@ -395,6 +395,37 @@ TEST_P(BadRays, VisibleRejectsBadPointsAndEps) {
   EXPECT_EQ(out, before);
 }
 
+// Large batches are checked in parallel chunks and in blocks: a bad value anywhere (inside a
+// block, in the last partial block, on chunk and block edges) is found, the lowest chunk's
+// error is the one reported, and no answer is written.
+TEST(BadRaysLargeBatch, FoundAnywhereAndNothingWritten) {
+  const Scene scene = random_soup(300, 7);
+  const Rays good = random_rays(scene, 200003, 8);
+  const Accel accel = Accel::build(scene.mesh(), {"bvh8"});
+  for (const std::size_t at : {std::size_t(0), std::size_t(4095), std::size_t(32768),
+                               std::size_t(98304 + 17), std::size_t(200002)}) {
+    for (int what = 0; what < 4; ++what) {
+      SCOPED_TRACE(std::to_string(at) + " / " + std::to_string(what));
+      Rays rays = good;
+      std::string needle;
+      switch (what) {
+        case 0: rays.origins[3 * at + 2] = fnan, needle = "origins[" + std::to_string(at) + "]"; break;
+        case 1: rays.directions[3 * at] = inf, needle = "directions[" + std::to_string(at) + "]"; break;
+        case 2: rays.tmin[at] = -1.0f, needle = "tmin[" + std::to_string(at) + "]"; break;
+        default: rays.tmax[at] = fnan, needle = "tmax[" + std::to_string(at) + "]"; break;
+      }
+      if (at + 70000 < rays.size()) rays.origins[3 * (at + 70000)] = fnan;  // a later chunk too
+      for (unsigned threads : {1u, 0u}) {
+        Hits h(rays.size());
+        expect_error([&] { accel.intersect(rays.view(), h.view(), {threads}); },
+                     what < 2 ? ErrorCode::non_finite : ErrorCode::invalid_ray,
+                     {"intersect(): ", needle});
+        EXPECT_EQ(h.prim, std::vector<std::int32_t>(rays.size(), -2)) << "wrote before throwing";
+      }
+    }
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(AllStructures, BadRays, testing::ValuesIn(structure_variants()),
                          structure_test_name);
 
