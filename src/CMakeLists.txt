@@ -38,6 +38,11 @@ target_include_directories(hitscan
 find_package(Threads REQUIRED)
 # The SIMD kernels must give bitwise the results of the scalar tests: no fused multiply-adds.
 target_compile_options(hitscan PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-ffp-contract=off>)
+# The wide kernels' per-packet set-up loops (wide_packet.inl) select with comparisons: without
+# the semantics of floating-point traps (never enabled here; values are unchanged) GCC turns
+# them into blends and vectorizes them for SSE4 and AVX2 as well, not only with AVX-512 masks.
+set_source_files_properties(traversal/wide_scalar.cpp traversal/wide_sse4.cpp
+  traversal/wide_avx2.cpp traversal/wide_avx512.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
 target_link_libraries(hitscan PUBLIC Threads::Threads PRIVATE hitscan_warnings)
 # cuda.bvh2's kernels, or the stub that reports why there are none (cmake/HitscanCuda.cmake).
 if(HITSCAN_HAS_CUDA)

@@ -394,3 +394,46 @@ def test_bench_compare_mitsuba(bunny):
     binned = r["results"][0]["ratio_to_fastest_peer"]
     assert binned["primary"]["peer"] == "mitsuba"
     assert "mitsuba" in bench.format_tables(r)
+
+
+BENCH_TRACE = REPO / "build" / "release" / "bench" / "hitscan_bench_trace"
+
+
+def test_dump_bench_rays_round_trip(tmp_path):
+    """tools/dump_bench_rays.py writes the benchmark's rays; hitscan_bench_trace --ray-file (when
+    built) traces exactly those rays and finds the hits that hitscan finds on them."""
+    subprocess.run([sys.executable, str(REPO / "tools" / "dump_bench_rays.py"), "bunny",
+                    "--size", "64x48", "--subset", "1000", "--out", str(tmp_path)], check=True,
+                   capture_output=True)
+    mesh = hitscan.load("bunny")
+    expected = {k: rs.subset(slice(max(0, len(rs) // 2 - 500) if k == "primary" else 0,
+                                   None)).subset(slice(0, 1000))
+                for k, rs in make_rays(mesh, width=64, height=48).items()}
+    scene = hitscan.build(mesh, structure="bvh8")
+    hits = {}
+    for kind, rs in expected.items():
+        raw = (tmp_path / f"bunny.{kind}.rays").read_bytes()
+        assert raw[:8] == b"HSRAYS01"
+        n = int(np.frombuffer(raw[8:16], np.uint64)[0])
+        assert n == len(rs) and int(np.frombuffer(raw[16:20], np.uint32)[0]) == (rs.query == "occluded")
+        data = np.frombuffer(raw[24:], np.float32)
+        assert np.array_equal(data[:3 * n].reshape(n, 3), rs.origins)
+        assert np.array_equal(data[6 * n:7 * n], rs.tmin) and np.array_equal(data[7 * n:], rs.tmax)
+        answers = rs.trace(scene)
+        hits[kind] = int(np.sum(answers)) if rs.query == "occluded" else int(np.sum(answers.hit))
+    if not BENCH_TRACE.is_file():
+        pytest.skip(f"{BENCH_TRACE} not built")
+    ply = tmp_path / "bunny.ply"  # the binary PLY layout bench_trace reads
+    v = np.ascontiguousarray(mesh.vertices, np.float32)
+    f = np.ascontiguousarray(mesh.faces, np.int32)
+    faces = np.zeros(len(f), dtype=[("n", "u1"), ("i", "<i4", 3)])
+    faces["n"], faces["i"] = 3, f
+    header = (f"ply\nformat binary_little_endian 1.0\nelement vertex {len(v)}\nproperty float x\n"
+              f"property float y\nproperty float z\nelement face {len(f)}\n"
+              "property list uchar int vertex_indices\nend_header\n")
+    ply.write_bytes(header.encode() + v.astype("<f4").tobytes() + faces.tobytes())
+    cmd = [str(BENCH_TRACE), str(ply), "--runs", "1", "--threads", "1", "--structures", "bvh8",
+           "--json"] + [a for k in expected for a in ("--ray-file", f"{k}={tmp_path / f'bunny.{k}.rays'}")]
+    lines = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.splitlines()
+    got = {r["ray_type"]: (r["rays"], r["hits"]) for r in map(json.loads, lines)}
+    assert got == {k: (len(rs), hits[k]) for k, rs in expected.items()}
