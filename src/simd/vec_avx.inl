@@ -24,3 +24,7 @@ HITSCAN_INLINE unsigned mask_lt(Vec<8> a, Vec<8> b) { return unsigned(_mm256_mov
 HITSCAN_INLINE unsigned mask_gt(Vec<8> a, Vec<8> b) { return unsigned(_mm256_movemask_ps(_mm256_cmp_ps(a.v, b.v, _CMP_GT_OQ))); }
 HITSCAN_INLINE unsigned mask_eq(Vec<8> a, Vec<8> b) { return unsigned(_mm256_movemask_ps(_mm256_cmp_ps(a.v, b.v, _CMP_EQ_OQ))); }
 #endif
+/// Per lane: if_negative where the sign bit of `sign` is set, else otherwise.
+HITSCAN_INLINE Vec<8> select_negative(Vec<8> sign, Vec<8> if_negative, Vec<8> otherwise) {
+  return {_mm256_blendv_ps(otherwise.v, if_negative.v, sign.v)};
+}

@@ -16,3 +16,8 @@ HITSCAN_INLINE unsigned mask_le(Vec<16> a, Vec<16> b) { return _mm512_cmp_ps_mas
 HITSCAN_INLINE unsigned mask_lt(Vec<16> a, Vec<16> b) { return _mm512_cmp_ps_mask(a.v, b.v, _CMP_LT_OQ); }
 HITSCAN_INLINE unsigned mask_gt(Vec<16> a, Vec<16> b) { return _mm512_cmp_ps_mask(a.v, b.v, _CMP_GT_OQ); }
 HITSCAN_INLINE unsigned mask_eq(Vec<16> a, Vec<16> b) { return _mm512_cmp_ps_mask(a.v, b.v, _CMP_EQ_OQ); }
+/// Per lane: if_negative where the sign bit of `sign` is set, else otherwise.
+HITSCAN_INLINE Vec<16> select_negative(Vec<16> sign, Vec<16> if_negative, Vec<16> otherwise) {
+  return {_mm512_mask_blend_ps(_mm512_movepi32_mask(_mm512_castps_si512(sign.v)), otherwise.v,
+                               if_negative.v)};
+}

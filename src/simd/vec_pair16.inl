@@ -17,3 +17,6 @@ HITSCAN_INLINE unsigned mask_le(Vec<16> a, Vec<16> b) { return mask_le(a.lo, b.l
 HITSCAN_INLINE unsigned mask_lt(Vec<16> a, Vec<16> b) { return mask_lt(a.lo, b.lo) | mask_lt(a.hi, b.hi) << 8; }
 HITSCAN_INLINE unsigned mask_gt(Vec<16> a, Vec<16> b) { return mask_gt(a.lo, b.lo) | mask_gt(a.hi, b.hi) << 8; }
 HITSCAN_INLINE unsigned mask_eq(Vec<16> a, Vec<16> b) { return mask_eq(a.lo, b.lo) | mask_eq(a.hi, b.hi) << 8; }
+HITSCAN_INLINE Vec<16> select_negative(Vec<16> s, Vec<16> n, Vec<16> o) {
+  return {select_negative(s.lo, n.lo, o.lo), select_negative(s.hi, n.hi, o.hi)};
+}

@@ -56,3 +56,9 @@ HITSCAN_INLINE Vec<W> max_of(Vec<W> a, Vec<W> b) {
   for (int i = 0; i < W; ++i) a.v[i] = a.v[i] > b.v[i] ? a.v[i] : b.v[i];
   return a;
 }
+/// Per lane: if_negative where the sign bit of `sign` is set, else otherwise.
+template <int W>
+HITSCAN_INLINE Vec<W> select_negative(Vec<W> sign, Vec<W> if_negative, Vec<W> otherwise) {
+  for (int i = 0; i < W; ++i) otherwise.v[i] = std::signbit(sign.v[i]) ? if_negative.v[i] : otherwise.v[i];
+  return otherwise;
+}

@@ -28,3 +28,7 @@ HITSCAN_INLINE unsigned mask_lt(Vec<4> a, Vec<4> b) { return unsigned(_mm_movema
 HITSCAN_INLINE unsigned mask_gt(Vec<4> a, Vec<4> b) { return unsigned(_mm_movemask_ps(_mm_cmpgt_ps(a.v, b.v))); }
 HITSCAN_INLINE unsigned mask_eq(Vec<4> a, Vec<4> b) { return unsigned(_mm_movemask_ps(_mm_cmpeq_ps(a.v, b.v))); }
 #endif
+/// Per lane: if_negative where the sign bit of `sign` is set, else otherwise.
+HITSCAN_INLINE Vec<4> select_negative(Vec<4> sign, Vec<4> if_negative, Vec<4> otherwise) {
+  return {_mm_blendv_ps(otherwise.v, if_negative.v, sign.v)};
+}

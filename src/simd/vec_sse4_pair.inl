@@ -16,3 +16,6 @@ HITSCAN_INLINE unsigned mask_le(Vec<8> a, Vec<8> b) { return mask_le(a.lo, b.lo)
 HITSCAN_INLINE unsigned mask_lt(Vec<8> a, Vec<8> b) { return mask_lt(a.lo, b.lo) | mask_lt(a.hi, b.hi) << 4; }
 HITSCAN_INLINE unsigned mask_gt(Vec<8> a, Vec<8> b) { return mask_gt(a.lo, b.lo) | mask_gt(a.hi, b.hi) << 4; }
 HITSCAN_INLINE unsigned mask_eq(Vec<8> a, Vec<8> b) { return mask_eq(a.lo, b.lo) | mask_eq(a.hi, b.hi) << 4; }
+HITSCAN_INLINE Vec<8> select_negative(Vec<8> s, Vec<8> n, Vec<8> o) {
+  return {select_negative(s.lo, n.lo, o.lo), select_negative(s.hi, n.hi, o.hi)};
+}

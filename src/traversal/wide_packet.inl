@@ -13,6 +13,8 @@
 
 inline constexpr int packet_size = 16;
 inline constexpr int packet_min_active = 4;
+inline constexpr int packet_min_mixed = 8;  // rays entering the root for a mixed packet
+inline constexpr float packet_mixed_spread = 0.25f;  // origins within this share of the root box
 
 template <typename Counters>
 HITSCAN_INLINE void count_lanes(Counters* counters, unsigned mask, void (Counters::*what)()) {
@@ -73,6 +75,22 @@ struct alignas(64) PacketRays {
     for (int l = 0; l < packet_size; ++l) enters |= entered[l] << l;
   }
 
+  /// True when the origins of `lanes` lie within a box of side `fraction` of the root box's
+  /// largest side: rays starting close together share their upper nodes whatever their
+  /// directions (diffuse bounces from neighbouring pixels), rays from all over the scene
+  /// share only the root.
+  HITSCAN_INLINE bool close_origins(unsigned lanes, const Aabb& root, float fraction) const {
+    const Vec3f e = root.extent();
+    const float side = std::max(e.x, std::max(e.y, e.z)) * fraction;
+    for (int a = 0; a < 3; ++a) {
+      float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+      for (unsigned m = lanes; m; m &= m - 1)
+        lo = std::min(lo, org[a][__builtin_ctz(m)]), hi = std::max(hi, org[a][__builtin_ctz(m)]);
+      if (!(hi - lo <= side)) return false;
+    }
+    return true;
+  }
+
   /// True when the rays of `lanes` share their direction signs and dominant axis.
   HITSCAN_INLINE bool coherent(unsigned lanes) const {
     const std::uint32_t first = sign[__builtin_ctz(lanes)];
@@ -106,9 +124,14 @@ struct alignas(64) PacketEntry {
   std::uint32_t child, blocks, mask;
 };
 
-/// The rays `lanes` of p (all entering the root box, coherent) as one packet; q, wr and
-/// counters are per lane, q[l].tmax is the ray's tmax on return.
-template <typename Policy, int KZ, int N, typename Counters>
+/// The rays `lanes` of p (all entering the root box) as one packet; q, wr and counters are per
+/// lane, q[l].tmax is the ray's tmax on return. Coherent packets (Mixed = false: one octant,
+/// one dominant axis KZ) share the near and far planes of every box and test each triangle
+/// against all rays at once. Mixed packets (any octants and axes, KZ unused) choose the planes
+/// per lane with a blend and test leaves ray by ray with the single-ray block test: they still
+/// share the fetch and the test of every node among rays that start close together, as
+/// diffuse bounces from neighbouring pixels do.
+template <typename Policy, bool Mixed, int KZ, int N, typename Counters>
 HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lanes, RayQuery* q,
                                  const WatertightRay* wr, Counters* counters) {
   using V = Vec<packet_size>;
@@ -123,14 +146,21 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lan
   const V zero = V::set1(0.0f);
   const std::uint32_t signs = p.sign[__builtin_ctz(lanes)];
   const bool negative[3] = {bool(signs & 1u), bool(signs & 2u), bool(signs & 4u)};
+  const V dir[3] = {V::load(p.dir[0]), V::load(p.dir[1]), V::load(p.dir[2])};  // Mixed: signs
 
   // Slab test of one box (given by its planes) against the rays of mask.
   const auto intersect_planes = [&](const float* lo, const float* hi, unsigned mask, V& t_near) {
     V t0 = vtmin, t1 = V::load(tmax);
     for (int a = 0; a < 3; ++a) {
-      const float near_plane = negative[a] ? hi[a] : lo[a], far_plane = negative[a] ? lo[a] : hi[a];
-      t0 = max_of((V::set1(near_plane) - o[a]) * id[a], t0);
-      t1 = min_of((V::set1(far_plane) - o[a]) * id_far[a], t1);
+      if constexpr (Mixed) {
+        const V l = V::set1(lo[a]), h = V::set1(hi[a]);
+        t0 = max_of((select_negative(dir[a], h, l) - o[a]) * id[a], t0);
+        t1 = min_of((select_negative(dir[a], l, h) - o[a]) * id_far[a], t1);
+      } else {
+        const float near_plane = negative[a] ? hi[a] : lo[a], far_plane = negative[a] ? lo[a] : hi[a];
+        t0 = max_of((V::set1(near_plane) - o[a]) * id[a], t0);
+        t1 = min_of((V::set1(far_plane) - o[a]) * id_far[a], t1);
+      }
     }
     t_near = t0;
     return mask_le(t0, t1) & mask;
@@ -151,9 +181,11 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lan
       for (unsigned m = active; m; m &= m - 1) {
         const int l = __builtin_ctz(m);
         q[l].tmax = tmax[l];
-        trace_wide_from<Policy, KZ>(bvh, wr[l], WideBoxRay<N>::make(p.box_ray(l)),
-                                    WideTriangleRay::make(wr[l]), q[l], counters[l],
-                                    WideEntry{child, blocks, stack[top].t_near[l]});
+        const WideEntry from{child, blocks, stack[top].t_near[l]};
+        with_dominant_axis(wr[l], [&]<int K>() {
+          trace_wide_from<Policy, K>(bvh, wr[l], WideBoxRay<N>::make(p.box_ray(l)),
+                                     WideTriangleRay::make(wr[l]), q[l], counters[l], from);
+        });
         tmax[l] = q[l].tmax;
         if (Policy::stop_at_first_hit && q[l].found()) alive &= ~(1u << l);
       }
@@ -187,6 +219,21 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lan
           std::swap(key[j - base], key[j - 1 - base]);
         }
       }
+      continue;
+    }
+    if constexpr (Mixed) {  // the leaf ray by ray, each in its own axis permutation
+      for (unsigned m = active; m; m &= m - 1) {
+        const int l = __builtin_ctz(m);
+        q[l].tmax = tmax[l];
+        const WideTriangleRay tr = WideTriangleRay::make(wr[l]);
+        with_dominant_axis(wr[l], [&]<int K>() {
+          for (std::uint32_t b = child; b < child + blocks; ++b)
+            if (intersect_block<Policy, K>(bvh.blocks[b], tr, wr[l], q[l], counters[l])) break;
+        });
+        tmax[l] = q[l].tmax;
+        if (Policy::stop_at_first_hit && q[l].found()) alive &= ~(1u << l);
+      }
+      if (Policy::stop_at_first_hit && !alive) break;
       continue;
     }
     for (std::uint32_t b = child; b < child + blocks; ++b) {
@@ -273,10 +320,13 @@ void trace_wide_batch_packets(const BvhN<N>& bvh, const RayBatchView& rays, std:
       for (unsigned m = enters; m; m &= m - 1) wr[__builtin_ctz(m)] = p.watertight(__builtin_ctz(m));
       if (__builtin_popcount(enters) >= packet_min_active && p.coherent(enters)) {
         switch (wr[__builtin_ctz(enters)].kz) {
-          case 0: trace_packet<Policy, 0>(bvh, p, enters, q, wr, c); break;
-          case 1: trace_packet<Policy, 1>(bvh, p, enters, q, wr, c); break;
-          default: trace_packet<Policy, 2>(bvh, p, enters, q, wr, c); break;
+          case 0: trace_packet<Policy, false, 0>(bvh, p, enters, q, wr, c); break;
+          case 1: trace_packet<Policy, false, 1>(bvh, p, enters, q, wr, c); break;
+          default: trace_packet<Policy, false, 2>(bvh, p, enters, q, wr, c); break;
         }
+      } else if (__builtin_popcount(enters) >= packet_min_mixed &&
+                 p.close_origins(enters, bvh.root_box, packet_mixed_spread)) {
+        trace_packet<Policy, true, 0>(bvh, p, enters, q, wr, c);
       } else {
         for (unsigned m = enters; m; m &= m - 1) trace_lane<Policy>(bvh, p, __builtin_ctz(m), q, wr, c);
       }

@@ -5,6 +5,7 @@
 // coherent rays and never on incoherent ones.
 #include <gtest/gtest.h>
 
+#include <random>
 #include <string>
 #include <vector>
 
@@ -164,6 +165,47 @@ TEST_P(Packets, PacketsRunOnCoherentRaysOnly) {
   const Rays incoherent = random_rays(c.scene, 3000, 45);
   EXPECT_EQ(counts(on, incoherent), counts(off, incoherent))
       << "incoherent rays were grouped into packets";
+}
+
+// Rays from a small cluster of origins in every direction (diffuse bounces from neighbouring
+// pixels): groups of 16 span all octants and axes, so they travel as mixed packets, with
+// per-lane planes and the leaves tested ray by ray. Same hits as naive, ragged intervals
+// included; the counters show the mixed packets ran.
+TEST_P(Packets, MixedOctantRaysFromCloseOriginsMatchNaive) {
+  for (Scene scene : {random_soup(2000, 51), closed_sphere(12), with_degenerates(600, 52)}) {
+    SCOPED_TRACE(scene.name);
+    Vec3f lo, hi;
+    scene.bounds(lo, hi);
+    const Vec3f centre = (lo + hi) * 0.5f, side = hi - lo;
+    std::mt19937 rng(53);
+    std::uniform_real_distribution<float> unit(-1.0f, 1.0f);
+    Rays rays;
+    for (int i = 0; i < 4000; ++i) {
+      const Vec3f o{centre.x + 0.02f * side.x * unit(rng), centre.y + 0.02f * side.y * unit(rng),
+                    centre.z + 0.02f * side.z * unit(rng)};
+      Vec3f d{unit(rng), unit(rng), unit(rng)};
+      if (i % 7 == 0) d.y = 0.0f;  // a zero component: infinite inverse in one lane
+      if (d.x == 0 && d.y == 0 && d.z == 0) d.x = 1.0f;
+      const float t1 = i % 5 == 0 ? 0.05f * (1 + i % 3) * side.x : inf;
+      rays.add(o, d, i % 11 == 0 ? 1e-3f : 0.0f, t1);
+    }
+    const Mesh mesh = scene.mesh();
+    const Accel naive = Accel::build(mesh, {"naive"});
+    const Hits expected = intersect(naive, rays.view());
+    const auto blocked = occluded(naive, rays.view());
+    for (std::uint32_t leaf : {1u, 4u, 13u}) {
+      SCOPED_TRACE("max_leaf_size " + std::to_string(leaf));
+      const Accel on = build(mesh, true, leaf);
+      EXPECT_TRUE(hits_match(mesh, rays.view(), expected, intersect(on, rays.view())));
+      EXPECT_EQ(occluded(on, rays.view()), blocked);
+    }
+    const Accel on = build(mesh, true), off = build(mesh, false);
+    std::vector<std::uint32_t> nodes_on(rays.size()), nodes_off(rays.size());
+    Hits h(rays.size());
+    on.intersect_counted(rays.view(), h.view(), {nodes_on.data(), nullptr, nullptr});
+    off.intersect_counted(rays.view(), h.view(), {nodes_off.data(), nullptr, nullptr});
+    EXPECT_NE(nodes_on, nodes_off) << "rays from close origins never travelled as packets";
+  }
 }
 
 TEST_P(Packets, StatsSayWhetherPacketsAreOn) {
