@@ -2,8 +2,10 @@
 // the single-ray fallback of Benthin et al. 2012), written over Vec<16> and compiled per
 // instruction set like wide_kernel.inl, which must be included first.
 //
-// A packet's rays share their direction signs and dominant axis, so they share the near and
-// far planes of every box and the permutation of the watertight test. Each node is fetched
+// A coherent packet's rays share their direction signs and dominant axis, so they share the
+// near and far planes of every box and the permutation of the watertight test; a mixed packet
+// (rays of any directions from close origins) picks the planes per lane and tests its leaves
+// ray by ray (trace_packet's Mixed). Each node is fetched
 // once for the whole packet; each child box is tested against all 16 rays at once, and
 // visited with the mask of the rays that enter it (rays whose closest hit lies before a
 // child's entry are dropped when it is popped). When fewer than packet_min_active rays of
