@@ -186,7 +186,7 @@ TEST_P(Packets, MixedOctantRaysFromCloseOriginsMatchNaive) {
       Vec3f d{unit(rng), unit(rng), unit(rng)};
       if (i % 7 == 0) d.y = 0.0f;  // a zero component: infinite inverse in one lane
       if (d.x == 0 && d.y == 0 && d.z == 0) d.x = 1.0f;
-      const float t1 = i % 5 == 0 ? 0.05f * (1 + i % 3) * side.x : inf;
+      const float t1 = i % 5 == 0 ? 0.05f * float(1 + i % 3) * side.x : inf;
       rays.add(o, d, i % 11 == 0 ? 1e-3f : 0.0f, t1);
     }
     const Mesh mesh = scene.mesh();
