@@ -81,7 +81,7 @@ void check_nonzero_rows(const float* rows, std::size_t first, std::size_t count,
 
 void check_interval_bound(const float* values, std::size_t stride, std::size_t first,
                           std::size_t count, const char* where, const char* name) {
-  const std::size_t n = stride == 0 ? std::min<std::size_t>(first + 1, 1) : count;
+  const std::size_t n = stride == 0 ? 1 : count;  // a broadcast value: only the chunk at 0
   for (std::size_t begin = first; begin < n; begin += check_block) {
     const std::size_t end = std::min(n, begin + check_block);
     std::uint32_t bad = 0;

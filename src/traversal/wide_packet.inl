@@ -121,6 +121,17 @@ struct alignas(64) PacketRays {
   }
 };
 
+/// One lane of p alone, from `from` (the root, whose test p has done, or a packet's subtree);
+/// out of line, so that the packet loops stay small.
+template <typename Policy, int N, typename Counters>
+[[gnu::noinline]] void trace_lane(const BvhN<N>& bvh, const PacketRays& p, int l, RayQuery* q,
+                                  const WatertightRay* wr, Counters* c, WideEntry from) {
+  with_dominant_axis(wr[l], [&]<int KZ>() {
+    trace_wide_from<Policy, KZ>(bvh, wr[l], WideBoxRay<N>::make(p.box_ray(l)),
+                                WideTriangleRay::make(wr[l]), q[l], c[l], from);
+  });
+}
+
 struct alignas(64) PacketEntry {
   float t_near[packet_size];  // per ray: entry distance into the box
   std::uint32_t child, blocks, mask;
@@ -183,11 +194,7 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lan
       for (unsigned m = active; m; m &= m - 1) {
         const int l = __builtin_ctz(m);
         q[l].tmax = tmax[l];
-        const WideEntry from{child, blocks, stack[top].t_near[l]};
-        with_dominant_axis(wr[l], [&]<int K>() {
-          trace_wide_from<Policy, K>(bvh, wr[l], WideBoxRay<N>::make(p.box_ray(l)),
-                                     WideTriangleRay::make(wr[l]), q[l], counters[l], from);
-        });
+        trace_lane<Policy>(bvh, p, l, q, wr, counters, WideEntry{child, blocks, stack[top].t_near[l]});
         tmax[l] = q[l].tmax;
         if (Policy::stop_at_first_hit && q[l].found()) alive &= ~(1u << l);
       }
@@ -289,18 +296,6 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lan
   for (unsigned m = lanes; m; m &= m - 1) q[__builtin_ctz(m)].tmax = tmax[__builtin_ctz(m)];
 }
 
-/// One lane of p alone, from the root (whose test p has done); out of line, so that the
-/// packet loop stays small.
-template <typename Policy, int N, typename Counters>
-[[gnu::noinline]] void trace_lane(const BvhN<N>& bvh, const PacketRays& p, int l, RayQuery* q,
-                                  const WatertightRay* wr, Counters* c) {
-  with_dominant_axis(wr[l], [&]<int KZ>() {
-    trace_wide_from<Policy, KZ>(bvh, wr[l], WideBoxRay<N>::make(p.box_ray(l)),
-                                WideTriangleRay::make(wr[l]), q[l], c[l],
-                                WideEntry{0, 0, p.t_root[l]});
-  });
-}
-
 /// Rays [begin, end) in groups of 16 consecutive rays: set up and tested against the root box
 /// together; those that enter it travel as a packet when they are coherent, else alone.
 /// Counted runs take the same paths.
@@ -330,7 +325,10 @@ void trace_wide_batch_packets(const BvhN<N>& bvh, const RayBatchView& rays, std:
                  p.close_origins(enters, bvh.root_box, packet_mixed_spread)) {
         trace_packet<Policy, true, 0>(bvh, p, enters, q, wr, c);
       } else {
-        for (unsigned m = enters; m; m &= m - 1) trace_lane<Policy>(bvh, p, __builtin_ctz(m), q, wr, c);
+        for (unsigned m = enters; m; m &= m - 1) {
+          const int l = __builtin_ctz(m);
+          trace_lane<Policy>(bvh, p, l, q, wr, c, WideEntry{0, 0, p.t_root[l]});
+        }
       }
     }
     for (int l = 0; l < packet_size; ++l)
