@@ -31,6 +31,27 @@ else()
                  "not built, so bench --compare embree will lack that peer")
 endif()
 
+# tinybvh peer for `hitscan bench --compare tinybvh`: built only where tinybvh's single header
+# is found (a peer's third-party header, never copied here nor included by the library). One
+# translation unit holds its implementation; BVH8_CPU needs AVX2 and FMA at compile time, so
+# this target alone gets them (no fast-math: it breaks tinybvh's miss handling). SYSTEM keeps
+# the header's own warnings out of ours.
+set(HITSCAN_TINYBVH_DIR "${PROJECT_SOURCE_DIR}/../shared/peers/tinybvh" CACHE PATH
+    "folder holding tinybvh's tiny_bvh.h, for the bench peer hitscan_tinybvh_peer")
+if(EXISTS "${HITSCAN_TINYBVH_DIR}/tiny_bvh.h" AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
+  find_package(Threads REQUIRED)
+  add_executable(hitscan_tinybvh_peer tinybvh_peer.cpp)
+  target_include_directories(hitscan_tinybvh_peer SYSTEM PRIVATE "${HITSCAN_TINYBVH_DIR}")
+  target_compile_options(hitscan_tinybvh_peer PRIVATE -mavx2 -mfma)
+  target_link_libraries(hitscan_tinybvh_peer PRIVATE Threads::Threads hitscan_warnings)
+  message(STATUS "hitscan: tinybvh found in ${HITSCAN_TINYBVH_DIR}; building "
+                 "hitscan_tinybvh_peer")
+else()
+  message(STATUS "hitscan: hitscan_tinybvh_peer not built (it needs tiny_bvh.h in "
+                 "HITSCAN_TINYBVH_DIR=${HITSCAN_TINYBVH_DIR} and an x86-64 target), so bench "
+                 "--compare tinybvh will lack that peer")
+endif()
+
 # The GPU check of cuda.bvh2 (bench/gpu_check.sh runs it on a GPU machine). Here it runs only
 # the random-soup agreement, and reports "skipped" (exit 3) where no CUDA device can be used.
 add_executable(hitscan_gpu_check gpu_check.cpp ${PROJECT_SOURCE_DIR}/tests/cpp/scenes.cpp)

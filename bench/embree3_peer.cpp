@@ -13,154 +13,31 @@
 // The build is timed too (median of R after a warm-up, on a device created with threads=T).
 //
 // Prints one JSON object on stdout; with --hits DIR also writes each kind's answers of the
-// last timed run to DIR/KIND.MODE.hits (intersect: int32 prim[n], float32 t[n], u[n], v[n], a
-// miss is prim -1, t inf; occluded: uint8 [n], 1 = blocked), which bench.py compares with naive.
-//
-// Input formats (little endian, no padding):
-//   mesh: "HSMESH01", uint64 vertex count V, uint64 face count F, float32 [V][3], int32 [F][3]
-//   rays: "HSRAYS01", uint64 N, uint32 query (0 intersect, 1 occluded), uint32 0,
-//         float32 origins [N][3], directions [N][3], tmin [N], tmax [N]
-// A hit counts when tmin < t < tmax: Embree's tnear = tmin and tfar = tmax.
+// last timed run to DIR/KIND.MODE.hits, which bench.py compares with naive. The file formats,
+// the split over threads and the timing are bench/peer_driver.hpp's, shared with the tinybvh
+// driver. A hit counts when tmin < t < tmax: Embree's tnear = tmin and tfar = tmax.
 
 #include <embree3/rtcore.h>
 
-#include <algorithm>
-#include <atomic>
-#include <chrono>
-#include <cmath>
-#include <cstdint>
 #include <cstdio>
-#include <cstdlib>
 #include <cstring>
-#include <fstream>
-#include <limits>
 #include <map>
 #include <string>
-#include <thread>
 #include <vector>
+
+#include "peer_driver.hpp"
 
 namespace {
 
-constexpr std::size_t kChunk = 256;  // rays per work item, as hitscan's parallel_for
-
-[[noreturn]] void fail(const std::string& msg) {
-  std::fprintf(stderr, "hitscan_embree3_peer: error: %s\n", msg.c_str());
-  std::exit(2);
-}
-
-std::vector<char> read_file(const std::string& path) {
-  std::ifstream f(path, std::ios::binary | std::ios::ate);
-  if (!f) fail("cannot open " + path);
-  const auto size = static_cast<std::size_t>(f.tellg());
-  std::vector<char> data(size);
-  f.seekg(0);
-  f.read(data.data(), static_cast<std::streamsize>(size));
-  if (!f) fail("cannot read " + path);
-  return data;
-}
-
-// Reads the header fields and arrays in order, checking the file is exactly as long as they say.
-class Reader {
- public:
-  Reader(std::vector<char> data, std::string path)
-      : data_(std::move(data)), path_(std::move(path)) {}
-  void magic(const char (&m)[9]) {
-    if (data_.size() < 8 || std::memcmp(data_.data(), m, 8) != 0)
-      fail(path_ + ": not a " + std::string(m, 8) + " file");
-    pos_ = 8;
-  }
-  template <class T>
-  T scalar() {
-    T x;
-    take(&x, sizeof(T));
-    return x;
-  }
-  template <class T>
-  std::vector<T> array(std::uint64_t n) {
-    if (n > (data_.size() - pos_) / sizeof(T)) fail(path_ + ": shorter than its header says");
-    std::vector<T> v(n);
-    take(v.data(), n * sizeof(T));
-    return v;
-  }
-  void done() const {
-    if (pos_ != data_.size()) fail(path_ + ": longer than its header says");
-  }
-
- private:
-  void take(void* out, std::size_t bytes) {
-    if (bytes > data_.size() - pos_) fail(path_ + ": shorter than its header says");
-    std::memcpy(out, data_.data() + pos_, bytes);
-    pos_ += bytes;
-  }
-  std::vector<char> data_;
-  std::string path_;
-  std::size_t pos_ = 0;
-};
-
-struct MeshData {
-  std::vector<float> vertices;      // [V][3]
-  std::vector<std::int32_t> faces;  // [F][3]
-  std::size_t vertex_count = 0, face_count = 0;
-};
-
-MeshData read_mesh(const std::string& path) {
-  Reader r(read_file(path), path);
-  r.magic("HSMESH01");
-  MeshData m;
-  m.vertex_count = r.scalar<std::uint64_t>();
-  m.face_count = r.scalar<std::uint64_t>();
-  m.vertices = r.array<float>(3 * m.vertex_count);
-  m.faces = r.array<std::int32_t>(3 * m.face_count);
-  r.done();
-  for (std::size_t i = 0; i < m.faces.size(); ++i)
-    if (m.faces[i] < 0 || static_cast<std::size_t>(m.faces[i]) >= m.vertex_count)
-      fail(path + ": face index " + std::to_string(m.faces[i]) + " out of range");
-  return m;
-}
-
-struct RaySet {
-  std::string name;
-  bool occluded = false;
-  std::size_t n = 0;
-  std::vector<float> org, dir, tmin, tmax;
-};
-
-RaySet read_rays(const std::string& name, const std::string& path) {
-  Reader r(read_file(path), path);
-  r.magic("HSRAYS01");
-  RaySet s;
-  s.name = name;
-  s.n = r.scalar<std::uint64_t>();
-  const auto query = r.scalar<std::uint32_t>();
-  if (query > 1) fail(path + ": query " + std::to_string(query) + "; expected 0 or 1");
-  s.occluded = query == 1;
-  r.scalar<std::uint32_t>();
-  s.org = r.array<float>(3 * s.n);
-  s.dir = r.array<float>(3 * s.n);
-  s.tmin = r.array<float>(s.n);
-  s.tmax = r.array<float>(s.n);
-  r.done();
-  return s;
-}
-
-// One ray set's answers, written by every timed run.
-struct Answers {
-  std::vector<std::int32_t> prim;
-  std::vector<float> t, u, v;
-  std::vector<std::uint8_t> occluded;
-  explicit Answers(const RaySet& s) {
-    if (s.occluded) {
-      occluded.assign(s.n, 0);
-    } else {
-      prim.assign(s.n, -1);
-      t.assign(s.n, 0.f);
-      u.assign(s.n, 0.f);
-      v.assign(s.n, 0.f);
-    }
-  }
-};
-
-constexpr float kInf = std::numeric_limits<float>::infinity();
+using peer::Answers;
+using peer::fail;
+using peer::kChunk;
+using peer::kInf;
+using peer::MeshData;
+using peer::RaySet;
+using peer::json_string;
+using peer::split;
+using peer::to_int;
 
 void trace_single(RTCScene scene, const RaySet& s, Answers& a, std::size_t b, std::size_t e) {
   RTCIntersectContext ctx;
@@ -249,37 +126,6 @@ void trace_packet16(RTCScene scene, const RaySet& s, Answers& a, std::size_t b, 
   }
 }
 
-// Chunks of kChunk rays from an atomic counter, on the calling thread and threads - 1 others
-// (spawned per run: tens of microseconds, against milliseconds of tracing).
-template <class F>
-void parallel_chunks(std::size_t n, int threads, F&& f) {
-  std::atomic<std::size_t> next{0};
-  auto work = [&] {
-    for (;;) {
-      const std::size_t b = next.fetch_add(kChunk, std::memory_order_relaxed);
-      if (b >= n) return;
-      f(b, std::min(n, b + kChunk));
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int i = 1; i < threads; ++i) pool.emplace_back(work);
-  work();
-  for (auto& t : pool) t.join();
-}
-
-template <class F>
-double seconds(F&& f) {
-  const auto start = std::chrono::steady_clock::now();
-  f();
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
-
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
 void on_error(void*, RTCError code, const char* msg) {
   fail("Embree error " + std::to_string(static_cast<int>(code)) + ": " + (msg ? msg : ""));
 }
@@ -304,42 +150,6 @@ RTCScene build_scene(RTCDevice device, const MeshData& m, RTCBuildQuality qualit
   return scene;
 }
 
-void write_file(const std::string& path,
-                const std::vector<std::pair<const void*, std::size_t>>& parts) {
-  std::ofstream f(path, std::ios::binary);
-  for (const auto& [p, bytes] : parts)
-    f.write(static_cast<const char*>(p), static_cast<std::streamsize>(bytes));
-  if (!f) fail("cannot write " + path);
-}
-
-void write_answers(const std::string& path, const RaySet& s, const Answers& a) {
-  if (s.occluded) {
-    write_file(path, {{a.occluded.data(), s.n}});
-  } else {
-    write_file(path, {{a.prim.data(), 4 * s.n},
-                      {a.t.data(), 4 * s.n},
-                      {a.u.data(), 4 * s.n},
-                      {a.v.data(), 4 * s.n}});
-  }
-}
-
-std::string json_number(double x) {
-  if (!std::isfinite(x)) return "null";
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.9g", x);
-  return buf;
-}
-
-std::string json_string(const std::string& s) {
-  std::string out = "\"";
-  for (char c : s) {
-    if (c == '"' || c == '\\') out += '\\';
-    if (static_cast<unsigned char>(c) < 0x20) continue;
-    out += c;
-  }
-  return out + "\"";
-}
-
 const char* tasking_name(ssize_t t) {
   switch (t) {
     case 0:
@@ -351,25 +161,6 @@ const char* tasking_name(ssize_t t) {
     default:
       return "unknown";
   }
-}
-
-std::vector<std::string> split(const std::string& s, char sep) {
-  std::vector<std::string> out;
-  std::size_t b = 0;
-  for (;;) {
-    const std::size_t e = s.find(sep, b);
-    out.push_back(s.substr(b, e == std::string::npos ? std::string::npos : e - b));
-    if (e == std::string::npos) return out;
-    b = e + 1;
-  }
-}
-
-int to_int(const std::string& s, const char* what, int lo) {
-  char* end = nullptr;
-  const long x = std::strtol(s.c_str(), &end, 10);
-  if (s.empty() || *end || x < lo || x > 4096)
-    fail(std::string(what) + " = '" + s + "'; expected an integer >= " + std::to_string(lo));
-  return static_cast<int>(x);
 }
 
 void usage() {
@@ -388,6 +179,7 @@ void usage() {
 }  // namespace
 
 int main(int argc, char** argv) {
+  peer::program = "hitscan_embree3_peer";
   std::string mesh_path, hits_dir, quality_name = "medium";
   std::vector<std::pair<std::string, std::string>> ray_paths;
   std::vector<int> thread_counts{1};
@@ -452,9 +244,9 @@ int main(int argc, char** argv) {
   }
   if (mesh_path.empty() || ray_paths.empty()) fail("--mesh and --rays are required (see --help)");
 
-  const MeshData mesh = read_mesh(mesh_path);
+  const MeshData mesh = peer::read_mesh(mesh_path);
   std::vector<RaySet> sets;
-  for (const auto& [name, path] : ray_paths) sets.push_back(read_rays(name, path));
+  for (const auto& [name, path] : ray_paths) sets.push_back(peer::read_rays(name, path));
   std::vector<Answers> answers;
   for (const auto& s : sets) answers.emplace_back(s);
 
@@ -471,26 +263,23 @@ int main(int argc, char** argv) {
     RTCScene scene = nullptr;
     for (int r = 0; r < repeat; ++r) {
       if (scene) rtcReleaseScene(scene);
-      builds.push_back(seconds([&] { scene = build_scene(device, mesh, quality); }));
+      builds.push_back(peer::seconds([&] { scene = build_scene(device, mesh, quality); }));
     }
-    build_seconds[threads] = median(builds);
+    build_seconds[threads] = peer::median(builds);
     for (std::size_t k = 0; k < sets.size(); ++k) {
       const RaySet& s = sets[k];
       for (const auto& mode : modes) {
         auto run = [&] {
-          parallel_chunks(s.n, threads, [&](std::size_t b, std::size_t e) {
+          peer::parallel_chunks(s.n, threads, [&](std::size_t b, std::size_t e) {
             if (mode == "single")
               trace_single(scene, s, answers[k], b, e);
             else
               trace_packet16(scene, s, answers[k], b, e);
           });
         };
-        run();  // warm-up
-        std::vector<double> times;
-        for (int r = 0; r < repeat; ++r) times.push_back(seconds(run));
-        results[s.name][mode][threads] = median(times);
+        results[s.name][mode][threads] = peer::median_seconds(repeat, run);
         if (!hits_dir.empty() && threads == thread_counts.back())
-          write_answers(hits_dir + "/" + s.name + "." + mode + ".hits", s, answers[k]);
+          peer::write_answers(hits_dir + "/" + s.name + "." + mode + ".hits", s, answers[k]);
       }
     }
     rtcReleaseScene(scene);
@@ -501,30 +290,17 @@ int main(int argc, char** argv) {
       "{\"peer\": \"embree3\", " + about + ", \"build_quality\": " + json_string(quality_name) +
       ", \"scene_flags\": \"none (robust off)\", \"chunk_rays\": " + std::to_string(kChunk) +
       ", \"repeat\": " + std::to_string(repeat) +
-      ", \"triangles\": " + std::to_string(mesh.face_count) + ", \"threads\": [";
-  for (std::size_t i = 0; i < thread_counts.size(); ++i)
-    out += (i ? ", " : "") + std::to_string(thread_counts[i]);
-  out += "], \"build_seconds\": {";
-  bool first = true;
-  for (const auto& [t, sec] : build_seconds) {
-    out += (first ? "" : ", ") + json_string(std::to_string(t)) + ": " + json_number(sec);
-    first = false;
-  }
-  out += "}, \"rays\": {";
+      ", \"triangles\": " + std::to_string(mesh.face_count) +
+      ", \"threads\": " + peer::json_int_list(thread_counts) +
+      ", \"build_seconds\": " + peer::json_per_thread(build_seconds) + ", \"rays\": {";
   for (std::size_t k = 0; k < sets.size(); ++k) {
     const RaySet& s = sets[k];
     out += (k ? ", " : "") + json_string(s.name) + ": {\"rays\": " + std::to_string(s.n) +
            ", \"query\": " + json_string(s.occluded ? "occluded" : "intersect") +
            ", \"seconds\": {";
-    for (std::size_t m = 0; m < modes.size(); ++m) {
-      out += (m ? ", " : "") + json_string(modes[m]) + ": {";
-      first = true;
-      for (const auto& [t, sec] : results[s.name][modes[m]]) {
-        out += (first ? "" : ", ") + json_string(std::to_string(t)) + ": " + json_number(sec);
-        first = false;
-      }
-      out += "}";
-    }
+    for (std::size_t m = 0; m < modes.size(); ++m)
+      out += (m ? ", " : "") + json_string(modes[m]) + ": " +
+             peer::json_per_thread(results[s.name][modes[m]]);
     out += "}}";
   }
   out += "}}";
