@@ -5,14 +5,18 @@ counted (nodes visited, triangles tested) in one extra, untimed run of each ray 
 
 Peers (`compare=`): "embree" is Embree 4 through embreex (a serial loop holding the GIL: 1 thread)
 and Embree 3 through the C++ driver bench/embree3_peer.cpp (`hitscan_embree3_peer`: one ray
-at a time and 16-ray packets, at every thread count measured); "mitsuba" is Mitsuba 3's
-llvm_ad_rgb variant. A peer that is not installed or not built is reported as not measured;
-the bench goes on without it.
+at a time and 16-ray packets, at every thread count measured, at each build quality asked);
+"mitsuba" is Mitsuba 3's llvm_ad_rgb variant; "tinybvh" is tinybvh's BVH4_CPU and BVH8_CPU
+through bench/tinybvh_peer.cpp (`hitscan_tinybvh_peer`: single rays, BuildHQ and Build). A
+peer that is not installed or not built is reported as not measured, with the reason; the
+bench goes on without it.
 
-    result = run_bench(hitscan.load("bunny"), compare=["embree"])
+    result = run_bench(hitscan.load("bunny"), compare=["embree", "tinybvh"])
     print(format_tables(result))
 
-Speed claims are ratios within one run: the machines are shared and drift between runs.
+Every table also gives, per ray kind, the share of the rays that enter the scene's root box
+and the share that hit: misses are cheap for everyone, so a speed on rays that mostly miss
+says little. Speed claims are ratios within one run: the machines are shared and drift.
 """
 
 from __future__ import annotations
@@ -34,7 +38,7 @@ import numpy as np
 from . import __version__
 from ._core import HitscanError
 from .api import Hits, build, structures as registered_structures
-from .camera import make_camera
+from .camera import make_camera, resolve_viewpoint
 from .rays import KINDS, make_rays, strided_index
 from .stats import build_kwargs, costs_text, parse_structure, quality
 
@@ -50,16 +54,46 @@ NAIVE_MAX_TRIANGLES = 100_000
 EMBREE = "embree"  # the embreex row's structure name (and the --compare name of both Embrees)
 EMBREE3 = "embree3"
 EMBREE3_MODES = ("single", "packet16")
-MITSUBA = "mitsuba"
-#: What compare= accepts.
-PEERS = (EMBREE, MITSUBA)
-#: Structure names of the peers' rows in results and agreement, and their labels in tables.
-PEER_LABELS = {EMBREE: "embree (embreex)", f"{EMBREE3}.single": "embree3 single",
-               f"{EMBREE3}.packet16": "embree3 packet16", MITSUBA: "mitsuba"}
-#: The driver's name, and where it is looked for after $HITSCAN_EMBREE3_PEER.
-EMBREE3_DRIVER = "hitscan_embree3_peer"
-EMBREE3_BUILD_PATH = Path("build") / "release" / "bench" / EMBREE3_DRIVER
 EMBREE3_QUALITIES = ("low", "medium", "high")
+MITSUBA = "mitsuba"
+TINYBVH = "tinybvh"
+#: tinybvh's layouts and builds the driver measures (its modes are LAYOUT.BUILD).
+TINYBVH_LAYOUTS = ("bvh4_cpu", "bvh8_cpu")
+TINYBVH_BUILDS = ("hq", "plain")
+#: What compare= accepts.
+PEERS = (EMBREE, MITSUBA, TINYBVH)
+#: The drivers' names and the environment variables that point at them.
+EMBREE3_DRIVER = "hitscan_embree3_peer"
+TINYBVH_DRIVER = "hitscan_tinybvh_peer"
+DRIVER_ENV = {EMBREE3_DRIVER: "HITSCAN_EMBREE3_PEER", TINYBVH_DRIVER: "HITSCAN_TINYBVH_PEER"}
+#: Where a driver is looked for (under the current directory or the source tree) when its
+#: environment variable is not set.
+DRIVER_BUILD_DIR = Path("build") / "release" / "bench"
+EMBREE3_BUILD_PATH = DRIVER_BUILD_DIR / EMBREE3_DRIVER
+#: tinybvh's header, where bench/CMakeLists.txt looks for it by default (HITSCAN_TINYBVH_DIR).
+TINYBVH_HEADER = Path("..") / "shared" / "peers" / "tinybvh" / "tiny_bvh.h"
+
+
+def embree3_structure(quality: str, mode: str) -> str:
+    """The structure name of an Embree 3 driver row: embree3.QUALITY.MODE."""
+    return f"{EMBREE3}.{quality}.{mode}"
+
+
+def tinybvh_structure(mode: str) -> str:
+    """The structure name of a tinybvh driver row: tinybvh.LAYOUT.BUILD."""
+    return f"{TINYBVH}.{mode}"
+
+
+def peer_label(structure: str) -> str:
+    """A peer row's label in tables: "embree (embreex)", "embree3 high packet16", "mitsuba",
+    "tinybvh bvh8_cpu hq"; other names unchanged."""
+    if structure == EMBREE:
+        return "embree (embreex)"
+    if structure.startswith((EMBREE3 + ".", TINYBVH + ".")):
+        return structure.replace(".", " ")
+    return structure
+
+
 MITSUBA_VARIANT = "llvm_ad_rgb"
 
 
@@ -131,27 +165,66 @@ def embree_status() -> tuple[bool, str]:
 
 # --- Embree 3: the C++ driver bench/embree3_peer.cpp ------------------------------------------
 
-def embree3_driver() -> tuple[Path | None, str]:
-    """(path of hitscan_embree3_peer, "") or (None, why not): $HITSCAN_EMBREE3_PEER if set
-    (and then only it), else build/release/bench/hitscan_embree3_peer under the current
-    directory or the source tree this package was loaded from."""
-    env = os.environ.get("HITSCAN_EMBREE3_PEER")
+def _source_tree() -> Path | None:
+    """The source checkout this package was loaded from (python/hitscan/../..), if it is one."""
+    tree = Path(__file__).resolve().parents[2]
+    if (tree / "CMakeLists.txt").is_file() and (tree / "bench").is_dir():
+        return tree
+    return None
+
+
+def find_driver(driver: str, build_hint: str) -> tuple[Path | None, str]:
+    """(path of a bench driver, "") or (None, why not): $DRIVER_ENV[driver] if set (and then
+    only it), else build/release/bench/DRIVER under the current directory or the source tree
+    this package was loaded from. build_hint: what building it needs, for the reason."""
+    env_name = DRIVER_ENV[driver]
+    env = os.environ.get(env_name)
     if env:
         p = Path(env)
         if p.is_file() and os.access(p, os.X_OK):
             return p, ""
-        return None, f"HITSCAN_EMBREE3_PEER={env} is not an executable file"
-    places = [Path.cwd() / EMBREE3_BUILD_PATH]
-    tree = Path(__file__).resolve().parents[2]  # python/hitscan/.. /..: a source checkout?
-    if (tree / "CMakeLists.txt").is_file() and (tree / "bench").is_dir():
-        places.append(tree / EMBREE3_BUILD_PATH)
-    for p in dict.fromkeys(places):
+        return None, f"{env_name}={env} is not an executable file"
+    places = [Path.cwd() / DRIVER_BUILD_DIR / driver]
+    tree = _source_tree()
+    if tree is not None:
+        places.append(tree / DRIVER_BUILD_DIR / driver)
+    places = list(dict.fromkeys(places))
+    for p in places:
         if p.is_file() and os.access(p, os.X_OK):
             return p, ""
-    return None, (f"{EMBREE3_DRIVER} not built (looked in $HITSCAN_EMBREE3_PEER, "
-                  + ", ".join(str(p) for p in dict.fromkeys(places))
-                  + "); it needs libembree-dev, then cmake --preset release && "
-                  f"cmake --build --preset release --target {EMBREE3_DRIVER}")
+    return None, (f"{driver} not built (looked in ${env_name}, "
+                  + ", ".join(str(p) for p in places) + f"); {build_hint}, then cmake --preset "
+                  f"release && cmake --build --preset release --target {driver}")
+
+
+def embree3_driver() -> tuple[Path | None, str]:
+    """(path of hitscan_embree3_peer, "") or (None, why not); see find_driver."""
+    return find_driver(EMBREE3_DRIVER, "it needs libembree-dev")
+
+
+def tinybvh_driver() -> tuple[Path | None, str]:
+    """(path of hitscan_tinybvh_peer, "") or (None, why not); see find_driver. Where the driver
+    is missing, says whether tinybvh's header is missing too."""
+    path, why = find_driver(TINYBVH_DRIVER, "it needs tinybvh's tiny_bvh.h (cmake "
+                            f"-DHITSCAN_TINYBVH_DIR=FOLDER, default {TINYBVH_HEADER.parent})")
+    tree = _source_tree()
+    if path is None and tree is not None and not (tree / TINYBVH_HEADER).is_file():
+        why = f"tinybvh's header is missing ({(tree / TINYBVH_HEADER).resolve()}); " + why
+    return path, why
+
+
+def _driver_version(path: Path) -> tuple[dict | None, str]:
+    """(the driver's --version JSON, "") or (None, why it failed)."""
+    try:
+        p = subprocess.run([str(path), "--version"], capture_output=True, text=True, timeout=60)
+        about = json.loads(p.stdout) if p.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError, ValueError) as exc:
+        return None, f"{path} --version failed ({type(exc).__name__}: {exc})"
+    if not isinstance(about, dict):
+        err = (p.stderr.strip().splitlines() or [f"exit status {p.returncode}"])[-1]
+        return None, f"{path} --version failed: {err}"
+    about["driver"] = str(path)
+    return about, ""
 
 
 def embree3_status() -> tuple[bool, str, dict]:
@@ -160,16 +233,24 @@ def embree3_status() -> tuple[bool, str, dict]:
     path, why = embree3_driver()
     if path is None:
         return False, why, {}
-    try:
-        p = subprocess.run([str(path), "--version"], capture_output=True, text=True, timeout=60)
-        about = json.loads(p.stdout) if p.returncode == 0 else None
-    except (OSError, subprocess.SubprocessError, ValueError) as exc:
-        return False, f"{path} --version failed ({type(exc).__name__}: {exc})", {}
-    if not isinstance(about, dict):
-        err = (p.stderr.strip().splitlines() or [f"exit status {p.returncode}"])[-1]
-        return False, f"{path} --version failed: {err}", {}
-    about["driver"] = str(path)
+    about, why = _driver_version(path)
+    if about is None:
+        return False, why, {}
     return True, f"Embree {about.get('embree_version', '?')}", about
+
+
+def tinybvh_status() -> tuple[bool, str, dict]:
+    """(available, "tinybvh 1.6.7" or the reason it is not, the driver's --version JSON with
+    its path under "driver"). BVH8_CPU needs AVX2 and FMA: without them it is not measured."""
+    path, why = tinybvh_driver()
+    if path is None:
+        return False, why, {}
+    about, why = _driver_version(path)
+    if about is None:
+        return False, why, {}
+    if not about.get("cpu_avx2_fma"):
+        return False, "this CPU lacks AVX2 or FMA, which tinybvh's BVH8_CPU needs", about
+    return True, f"tinybvh {about.get('tinybvh_version', '?')}", about
 
 
 def _write_mesh_file(path, mesh) -> None:
@@ -188,39 +269,61 @@ def _write_rays_file(path, rs) -> None:
             out.write(np.ascontiguousarray(a, np.float32).tobytes())
 
 
-def _read_hits_file(path, rs):
-    """The driver's answers for rs: Hits, or a bool array for occlusion."""
+def _read_hits_file(path, rs, driver: str):
+    """A driver's answers for rs: Hits, or a bool array for occlusion."""
     n = len(rs)
     if rs.query == "occluded":
-        return np.fromfile(path, np.uint8, n) != 0
+        got = np.fromfile(path, np.uint8, n)
+        if len(got) != n:
+            raise RuntimeError(f"{path}: {driver} wrote fewer answers than rays")
+        return got != 0
     prim = np.fromfile(path, np.int32, n)
     rest = np.fromfile(path, np.float32, 3 * n, offset=4 * n)
     if len(prim) != n or len(rest) != 3 * n:
-        raise RuntimeError(f"{path}: {EMBREE3_DRIVER} wrote fewer answers than rays")
+        raise RuntimeError(f"{path}: {driver} wrote fewer answers than rays")
     return Hits(rest[:n].copy(), prim, rest[n:2 * n].copy(), rest[2 * n:].copy())
 
 
-def run_embree3(driver, mesh, ray_sets: dict, thread_counts, repeat: int,
-                quality: str = "medium"):
-    """Run the driver once on ray_sets (name -> RaySet): (its JSON, {name: {mode: answers}}).
-    Raises RuntimeError with the driver's last error line if it fails."""
-    with tempfile.TemporaryDirectory(prefix="hitscan_embree3_") as tmp:
+def run_driver(driver, mesh, ray_sets: dict, thread_counts, repeat: int, options, modes):
+    """Run a bench driver (embree3_peer, tinybvh_peer: the same command line and files) once
+    on ray_sets (name -> RaySet) with its own options (a list of arguments): (its JSON,
+    {name: {mode: answers}}) for the given modes. Raises RuntimeError with the driver's last
+    error line if it fails."""
+    name = Path(str(driver)).name
+    with tempfile.TemporaryDirectory(prefix=f"{name}_") as tmp:
         tmp = Path(tmp)
         _write_mesh_file(tmp / "mesh.bin", mesh)
         cmd = [str(driver), "--mesh", str(tmp / "mesh.bin"), "--threads",
                ",".join(str(t) for t in thread_counts), "--repeat", str(int(repeat)),
-               "--quality", quality, "--hits", str(tmp)]
+               *options, "--hits", str(tmp)]
         for k, rs in ray_sets.items():
             _write_rays_file(tmp / f"{k}.rays", rs)
             cmd += ["--rays", f"{k}={tmp / f'{k}.rays'}"]
         p = subprocess.run(cmd, capture_output=True, text=True)
         if p.returncode != 0:
             err = (p.stderr.strip().splitlines() or [f"exit status {p.returncode}"])[-1]
-            raise RuntimeError(f"{EMBREE3_DRIVER} failed: {err}")
+            raise RuntimeError(f"{name} failed: {err}")
         out = json.loads(p.stdout)
-        answers = {k: {m: _read_hits_file(tmp / f"{k}.{m}.hits", rs) for m in EMBREE3_MODES}
+        answers = {k: {m: _read_hits_file(tmp / f"{k}.{m}.hits", rs, name) for m in modes}
                    for k, rs in ray_sets.items()}
     return out, answers
+
+
+def run_embree3(driver, mesh, ray_sets: dict, thread_counts, repeat: int,
+                quality: str = "medium"):
+    """The Embree 3 driver at one build quality, both modes: (its JSON, {name: {mode:
+    answers}}), modes single and packet16."""
+    return run_driver(driver, mesh, ray_sets, thread_counts, repeat, ["--quality", quality],
+                      EMBREE3_MODES)
+
+
+def run_tinybvh(driver, mesh, ray_sets: dict, thread_counts, repeat: int,
+                layouts=TINYBVH_LAYOUTS, builds=TINYBVH_BUILDS):
+    """The tinybvh driver: (its JSON, {name: {mode: answers}}), a mode per layout and build
+    (bvh8_cpu.hq, ...). Its t is parametric like hitscan's (the driver divides by |d|)."""
+    modes = [f"{layout}.{b}" for layout in layouts for b in builds]
+    return run_driver(driver, mesh, ray_sets, thread_counts, repeat,
+                      ["--layouts", ",".join(layouts), "--builds", ",".join(builds)], modes)
 
 
 # --- Mitsuba 3 ----------------------------------------------------------------------------------
@@ -331,6 +434,18 @@ def _machine() -> dict:
             "hitscan": __version__}
 
 
+def embree3_qualities(quality) -> list[str]:
+    """Build qualities of the Embree 3 driver from "medium", "medium,high" or a list: the
+    distinct names, in order; a bad name raises HitscanError."""
+    names = quality.split(",") if isinstance(quality, str) else list(quality)
+    names = list(dict.fromkeys(str(q).strip() for q in names))
+    bad = [q for q in names if q not in EMBREE3_QUALITIES]
+    if bad or not names:
+        raise HitscanError(f"bench: embree3 build quality {bad[0] if bad else quality!r}; "
+                           f"expected some of {', '.join(EMBREE3_QUALITIES)}")
+    return names
+
+
 def _check(mesh, structures, kinds, repeat, threads, size, compare=(), quality="medium"):
     if not structures:
         raise HitscanError("bench: no structures given")
@@ -353,9 +468,7 @@ def _check(mesh, structures, kinds, repeat, threads, size, compare=(), quality="
     bad = [p for p in compare if p not in PEERS]
     if bad:
         raise HitscanError(f"bench: unknown peer {bad[0]!r}; expected some of {', '.join(PEERS)}")
-    if quality not in EMBREE3_QUALITIES:
-        raise HitscanError(f"bench: embree3 build quality {quality!r}; expected one of "
-                           f"{', '.join(EMBREE3_QUALITIES)}")
+    embree3_qualities(quality)
 
 
 def _set_speed(row: dict, kind: str, rays: int, seconds: float) -> None:
@@ -375,6 +488,38 @@ def _subset(answers, index):
     if isinstance(answers, Hits):
         return Hits(answers.t[index], answers.prim[index], answers.u[index], answers.v[index])
     return answers[index]
+
+
+def root_box_share(rs, bounds) -> float:
+    """The share of the rays of rs whose segment [tmin, tmax] meets the box bounds (the scene's
+    root box, faces included): a slab test in float64. A direction component of 0 keeps the
+    ray inside that slab or outside it for every t."""
+    n = len(rs)
+    if n == 0:
+        return 0.0
+    lo, hi = (np.asarray(b, np.float64) for b in bounds)
+    o = rs.origins.astype(np.float64)
+    d = rs.directions.astype(np.float64)
+    t_enter = rs.tmin.astype(np.float64).copy()
+    t_leave = rs.tmax.astype(np.float64).copy()
+    for axis in range(3):
+        da, oa = d[:, axis], o[:, axis]
+        moving = da != 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t0 = (lo[axis] - oa) / da
+            t1 = (hi[axis] - oa) / da
+        near, far = np.minimum(t0, t1), np.maximum(t0, t1)
+        t_enter = np.where(moving, np.maximum(t_enter, near), t_enter)
+        t_leave = np.where(moving, np.minimum(t_leave, far), t_leave)
+        outside = ~moving & ((oa < lo[axis]) | (oa > hi[axis]))
+        t_leave[outside] = -np.inf
+    return float(np.mean(t_enter <= t_leave))
+
+
+def hit_share(answers) -> float:
+    """The share of the rays that hit (Hits) or are blocked (an occlusion query's bools)."""
+    hit = answers.prim >= 0 if isinstance(answers, Hits) else np.asarray(answers, bool)
+    return float(np.mean(hit)) if len(hit) else 0.0
 
 
 def is_peer(row: dict) -> bool:
@@ -468,21 +613,25 @@ def counted_cost(scene, rs, threads=None) -> dict:
 
 def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0),
               compare_embree: bool = False, size=(1024, 768), progress: bool = False,
-              camera=None, name: str | None = None, build_options: dict | None = None,
-              compare=(), embree3_quality: str = "medium") -> dict:
+              camera="auto", name: str | None = None, build_options: dict | None = None,
+              compare=(), embree3_quality="medium") -> dict:
     """Measure every structure (at each thread count) and, optionally, peers on the same rays.
 
     mesh: a hitscan.Mesh. structures: names (default: default_structures(mesh)). kinds: ray
     kinds from rays.KINDS. repeat: timed runs (and builds) per figure, after one warm-up run.
     threads: thread counts, 0 = all cores. size: (width, height) of the primary rays; random
-    rays are as many. camera: None (default view) or (eye, target). build_options: keyword
-    arguments of hitscan.build() (preset, max_leaf_size, min_leaf_size, bin_count,
-    traversal_cost, intersection_cost) applied to every structure measured. Each structure's
-    rays are also run once with counters (not timed) for the measured cost per ray.
+    rays are as many. camera: "auto" (the inside view where name has one, else framing),
+    "framing", "inside", "outside" or None (the old default view), (eye, target) or a Camera;
+    see camera.resolve_viewpoint. build_options: keyword arguments of hitscan.build() (preset,
+    max_leaf_size, min_leaf_size, bin_count, traversal_cost, intersection_cost) applied to
+    every structure measured. Each structure's rays are also run once with counters (not
+    timed) for the measured cost per ray.
     compare: peers from PEERS: "embree" (embreex at 1 thread, and the Embree 3 driver in both
-    modes at every thread count), "mitsuba" (at every thread count); compare_embree=True is
-    compare=["embree"]. embree3_quality: the driver's build quality (low, medium, high).
-    Peers that are missing are reported as such. Returns a JSON-ready dict.
+    modes at every thread count and build quality), "mitsuba" (at every thread count),
+    "tinybvh" (the driver's layouts and builds at every thread count); compare_embree=True is
+    compare=["embree"]. embree3_quality: the Embree 3 driver's build qualities, "medium",
+    "medium,high" or a list (low, medium, high), each run in turn. Peers that are missing or
+    fail are reported as not measured, with the reason. Returns a JSON-ready dict.
     """
     from tqdm import tqdm
 
@@ -491,18 +640,20 @@ def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0
     size = (int(size[0]), int(size[1]))
     compare = list(dict.fromkeys([EMBREE] * bool(compare_embree) + list(compare or ())))
     _check(mesh, structures, kinds, repeat, threads, size, compare, embree3_quality)
+    qualities = embree3_qualities(embree3_quality)
     options = build_kwargs(build_options)
     repeat = int(repeat)
     # Distinct thread counts, 0 resolved to the cores we have (1 and 0 coincide on 1 core).
     thread_counts = list(dict.fromkeys(int(t) or cores() for t in threads))
-    want_embree, want_mitsuba = EMBREE in compare, MITSUBA in compare
+    want_embree, want_mitsuba, want_tinybvh = (p in compare for p in (EMBREE, MITSUBA, TINYBVH))
     embree_ok, embree_info = embree_status() if want_embree else (False, "not requested")
     e3_ok, e3_info, e3_about = embree3_status() if want_embree else (False, "not requested", {})
     mi_ok, mi_info = mitsuba_status() if want_mitsuba else (False, "not requested")
+    tb_ok, tb_info, tb_about = tinybvh_status() if want_tinybvh else (False, "not requested", {})
 
-    steps = (len(structures) * len(thread_counts) * (1 + len(kinds)) + 2 + 2 * len(structures)
-             + (1 + len(kinds) if embree_ok else 0) + (1 if e3_ok else 0)
-             + (len(thread_counts) * (1 + len(kinds)) if mi_ok else 0))
+    steps = (len(structures) * len(thread_counts) * (1 + len(kinds)) + 3 + 2 * len(structures)
+             + (1 + len(kinds) if embree_ok else 0) + (len(qualities) if e3_ok else 0)
+             + (1 if tb_ok else 0) + (len(thread_counts) * (1 + len(kinds)) if mi_ok else 0))
     bar = tqdm(total=steps, desc="rays", file=sys.stderr, disable=not progress, leave=False,
                unit="step")
 
@@ -511,21 +662,32 @@ def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0
         bar.update(1)
 
     # One build of the library's default structure (default options, whatever build_options
-    # say) finds the primary hits the secondary rays start from; all structures then trace
-    # identical rays.
+    # say) places the framing camera, finds the primary hits the secondary rays start from,
+    # and counts each kind's hits; all structures then trace identical rays.
     start = time.perf_counter()
     tracer_scene = build(mesh)
-    ray_sets = make_rays(mesh, tracer_scene, size[0], size[1], kinds, camera)
+    viewpoint, viewpoint_name = resolve_viewpoint(mesh, camera, name, size[0], size[1],
+                                                  tracer_scene)
+    ray_sets = make_rays(mesh, tracer_scene, size[0], size[1], kinds, viewpoint)
     tracer = tracer_scene.structure
-    del tracer_scene
     rays_seconds = time.perf_counter() - start
+    step("ray shares")
+    shares = {k: {"rays": len(rs), "in_root_box": root_box_share(rs, mesh.bounds),
+                  "hit": hit_share(rs.trace(tracer_scene))} for k, rs in ray_sets.items()}
+    del tracer_scene
     step("reference")
 
     # Reference: naive on a fixed strided subset of each kind.
-    check_sets = {k: rs.strided(AGREE_RAYS) for k, rs in ray_sets.items()}
+    check_index = {k: strided_index(len(rs), AGREE_RAYS) for k, rs in ray_sets.items()}
+    check_sets = {k: rs.subset(check_index[k]) for k, rs in ray_sets.items()}
     naive = build(mesh, structure="naive")
     reference = {k: rs.trace(naive) for k, rs in check_sets.items()}
     step("reference")
+
+    def agree_with_naive(answers_of):
+        """Agreement per kind of a peer's answers on all rays of each kind (answers_of(k))."""
+        return {k: agreement(reference[k], _subset(answers_of(k), check_index[k]), rs.query)
+                for k, rs in ray_sets.items()}
 
     naive_rays = max(1, int(NAIVE_PAIRS // max(mesh.triangle_count, 1)))
     rows, agree, cost = [], {}, {}
@@ -593,30 +755,60 @@ def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0
                                         if r["mrays"][k] and row["mrays"][k] else None)
                                     for k in kinds}
 
-    embree3 = {"requested": want_embree, "available": e3_ok, "info": e3_info, **e3_about}
+    # Embree 3 at each build quality asked, one driver run each: "qualities" says per quality
+    # whether it was measured (a failure at one quality keeps the others).
+    embree3 = {"requested": want_embree, "available": e3_ok, "info": e3_info, **e3_about,
+               "build_quality": qualities, "qualities": {}}
     if e3_ok:
-        bar.set_description("embree3 (C++ driver)")
+        for q in qualities:
+            bar.set_description(f"embree3 {q} (C++ driver)")
+            try:
+                out, answers = run_embree3(e3_about["driver"], mesh, ray_sets, thread_counts,
+                                           repeat, q)
+            except (OSError, RuntimeError, ValueError) as exc:
+                embree3["qualities"][q] = {"available": False,
+                                           "info": f"{type(exc).__name__}: {exc}"}
+            else:
+                embree3["qualities"][q] = {"available": True}
+                embree3.update({k: out[k] for k in ("scene_flags", "chunk_rays", "native_ray16",
+                                                    "tasking_system") if k in out})
+                for mode in EMBREE3_MODES:
+                    s_name = embree3_structure(q, mode)
+                    for t in thread_counts:
+                        row = _peer_row(s_name, EMBREE3, mode, t,
+                                        out["build_seconds"][str(t)])
+                        row["build_quality"] = q
+                        for k in kinds:
+                            _set_speed(row, k, len(ray_sets[k]),
+                                       out["rays"][k]["seconds"][mode][str(t)])
+                        rows.append(row)
+                    agree[s_name] = agree_with_naive(lambda k: answers[k][mode])
+            bar.update(1)
+        if not any(v["available"] for v in embree3["qualities"].values()):
+            embree3.update(available=False, info="; ".join(
+                f"{q}: {v['info']}" for q, v in embree3["qualities"].items()))
+
+    tinybvh = {"requested": want_tinybvh, "available": tb_ok, "info": tb_info, **tb_about}
+    if tb_ok:
+        bar.set_description("tinybvh (C++ driver)")
         try:
-            out, answers = run_embree3(e3_about["driver"], mesh, ray_sets, thread_counts,
-                                       repeat, embree3_quality)
+            out, answers = run_tinybvh(tb_about["driver"], mesh, ray_sets, thread_counts, repeat)
         except (OSError, RuntimeError, ValueError) as exc:
-            embree3.update(available=False, info=f"{type(exc).__name__}: {exc}")
+            tinybvh.update(available=False, info=f"{type(exc).__name__}: {exc}")
         else:
-            embree3.update({k: out[k] for k in ("build_quality", "scene_flags", "chunk_rays",
-                                                "native_ray16", "tasking_system") if k in out})
-            for mode in EMBREE3_MODES:
-                s_name = f"{EMBREE3}.{mode}"
+            tinybvh.update({k: out[k] for k in ("input", "build_threads", "chunk_rays")
+                            if k in out})
+            tinybvh["modes"] = {m: {"layout": v["layout"], "build": v["build"]}
+                                for m, v in out["modes"].items()}
+            for mode, per_mode in out["modes"].items():
+                s_name = tinybvh_structure(mode)
                 for t in thread_counts:
-                    row = _peer_row(s_name, EMBREE3, mode, t, out["build_seconds"][str(t)])
+                    row = _peer_row(s_name, TINYBVH, mode, t, per_mode["build_seconds"])
+                    row["build"] = per_mode["build"]
                     for k in kinds:
-                        _set_speed(row, k, len(ray_sets[k]),
-                                   out["rays"][k]["seconds"][mode][str(t)])
+                        _set_speed(row, k, len(ray_sets[k]), per_mode["seconds"][k][str(t)])
                     rows.append(row)
-                agree[s_name] = {
-                    k: agreement(reference[k], _subset(answers[k][mode],
-                                                       strided_index(len(rs), AGREE_RAYS)),
-                                 rs.query)
-                    for k, rs in ray_sets.items()}
+                agree[s_name] = agree_with_naive(lambda k: answers[k][mode])
         bar.update(1)
 
     mitsuba = {"requested": want_mitsuba, "available": mi_ok, "info": mi_info,
@@ -635,26 +827,50 @@ def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0
             agree.pop(MITSUBA, None)
     fastest = add_peer_ratios(rows, kinds)
     bar.close()
+    peers = {EMBREE: embree, EMBREE3: embree3, MITSUBA: mitsuba, TINYBVH: tinybvh}
 
-    cam = make_camera(mesh.bounds, size[0], size[1], camera)
+    cam = make_camera(mesh.bounds, size[0], size[1], viewpoint)
     return {
         "scene": name, "triangles": mesh.triangle_count, "vertices": mesh.vertex_count,
         "degenerate_triangles": mesh.degenerate_count,
         "bounds": np.asarray(mesh.bounds).tolist(), "size": list(size),
         "camera": {"eye": [float(c) for c in cam.eye], "target": [float(c) for c in cam.target],
-                   "fov_y": cam.fov_y, "viewpoint": "default" if camera is None else "given"},
+                   "fov_y": cam.fov_y, "viewpoint": viewpoint_name,
+                   "requested": camera if camera is None or isinstance(camera, str)
+                   else "given"},
         "repeat": repeat, "threads": thread_counts, "threads_requested": [int(t) for t in threads],
         "build_options": options,
         "kinds": kinds, "rays": {k: len(rs) for k, rs in ray_sets.items()},
+        "ray_shares": shares,
         "rays_seconds": rays_seconds, "rays_traced_with": tracer,
         "naive_max_rays": naive_rays,
         "agreement_reference": {"structure": "naive", "rays": {k: len(c) for k, c in
                                                               check_sets.items()},
                                 "t_rtol": T_RTOL},
         "results": rows, "agreement": agree, "cost_per_ray": cost, "embree": embree,
-        "peers": {EMBREE: embree, EMBREE3: embree3, MITSUBA: mitsuba}, "compare": compare,
+        "peers": peers, "not_measured": not_measured(peers), "compare": compare,
         "fastest_peer": fastest, "machine": _machine(),
     }
+
+
+def not_measured(peers: dict) -> list[dict]:
+    """One entry per peer (or Embree 3 build quality) requested but not measured: {"peer",
+    "label", "why"}, for the tables' "not measured" rows."""
+    out = []
+    labels = {EMBREE: "embree (embreex)", MITSUBA: "mitsuba", TINYBVH: "tinybvh"}
+    for key, info in peers.items():
+        if not info.get("requested"):
+            continue
+        if key == EMBREE3:
+            per_quality = info.get("qualities") or {}
+            for q in info.get("build_quality") or []:
+                state = per_quality.get(q)
+                if not info.get("available") or (state and not state["available"]):
+                    why = state["info"] if state and not state["available"] else info["info"]
+                    out.append({"peer": EMBREE3, "label": f"embree3 {q}", "why": why})
+        elif not info.get("available"):
+            out.append({"peer": key, "label": labels[key], "why": info["info"]})
+    return out
 
 
 def _fmt(x, digits: int = 3) -> str:
@@ -675,9 +891,36 @@ def _table(header, rows) -> list[str]:
 
 
 def _label(row, result=None) -> str:
-    if row["structure"] in PEER_LABELS:
-        return PEER_LABELS[row["structure"]]
+    if is_peer(row) or row["structure"] == EMBREE:
+        return peer_label(row["structure"])
     return row["structure"] + ("*" if row["subset"] else "")
+
+
+def _pct(x) -> str:
+    """A share as a percentage: one decimal, and never 100.0% unless every ray."""
+    if x is None:
+        return "-"
+    pct = 100 * x
+    return f"{np.floor(pct * 10) / 10:.1f}%" if pct < 100 else "100%"
+
+
+def _share_rows(result: dict, lead: int) -> list[list[str]]:
+    """The two rows every table opens with: per ray kind the share of the rays that enter the
+    root box and the share that hit; lead: the table's columns before the kinds."""
+    shares = result.get("ray_shares")
+    if not shares:
+        return []
+    kinds = result["kinds"]
+    return [["% rays in root box", *[""] * (lead - 1),
+             *(_pct(shares[k]["in_root_box"]) for k in kinds)],
+            ["% rays that hit", *[""] * (lead - 1), *(_pct(shares[k]["hit"]) for k in kinds)]]
+
+
+def _not_measured_lines(result: dict, width: int) -> list[str]:
+    """"LABEL  not measured: why" for each peer requested but absent, LABEL padded to width."""
+    missing = result.get("not_measured") or []
+    width = max([width] + [len(n["label"]) for n in missing])
+    return [f"{n['label'].ljust(width)}  not measured: {n['why']}" for n in missing]
 
 
 def _cost_cell(m: dict) -> str:
@@ -689,40 +932,42 @@ def _cost_cell(m: dict) -> str:
 
 
 def _peer_notes(result: dict) -> list[str]:
-    """One line per peer requested: what was measured, or why it was not."""
+    """One line per peer measured: what was run and how."""
     peers = result.get("peers") or {}
     lines = []
     e3 = peers.get(EMBREE3) or {}
     if e3.get("available"):
+        measured = [q for q, v in (e3.get("qualities") or {}).items() if v["available"]]
         lines.append(f"embree3: {e3['info']} through {EMBREE3_DRIVER} (C++), "
-                     f"{e3.get('build_quality', '?')} build quality, robust off, "
+                     f"{', '.join(measured) or '?'} build quality, robust off, "
                      f"{e3.get('tasking_system', '?')} build threads; single: rtcIntersect1/"
                      "rtcOccluded1 per ray; packet16: rtcIntersect16/rtcOccluded16 on 16 "
                      f"consecutive rays; chunks of {e3.get('chunk_rays', 256)} rays over "
                      "the threads, as hitscan")
-    elif e3.get("requested"):
-        lines.append(f"Embree 3: not measured: {e3['info']}")
+    tb = peers.get(TINYBVH) or {}
+    if tb.get("available"):
+        lines.append(f"tinybvh: {tb['info']} through {TINYBVH_DRIVER} (C++), built from a "
+                     "triangle soup (hq: BuildHQ, spatial splits; plain: Build), its build "
+                     "threads its own; Intersect / IsOccluded one ray at a time; chunks of "
+                     f"{tb.get('chunk_rays', 256)} rays over the threads, as hitscan")
     mi = peers.get(MITSUBA) or {}
     if mi.get("available"):
         lines.append(f"mitsuba: {mi['info']}; timed: ray_intersect_preliminary / ray_test "
                      "and the wait for the kernel, not the conversion of the rays to Dr.Jit "
                      "arrays")
-    elif mi.get("requested"):
-        lines.append(f"Mitsuba: not measured: {mi['info']}")
     return lines
 
 
 def _fastest_peer_table(result: dict) -> list[str]:
-    """hitscan's MRays/s over the fastest peer's, per ray kind and thread count, naming it."""
+    """hitscan's MRays/s over the fastest peer's, per ray kind and thread count, each cell
+    naming that peer."""
     fastest = result.get("fastest_peer") or {}
     if not fastest:
         return []
     kinds = result["kinds"]
-    lines = ["ratio to the fastest peer on the same rays at the same thread count (> 1: hitscan "
-             "faster); the (fastest peer) rows name it"]
-    body = [["(fastest peer)", t, *(PEER_LABELS.get(c["peer"], c["peer"]) if c else "-"
-                                    for c in (per_kind[k] for k in kinds))]
-            for t, per_kind in sorted(fastest.items(), key=lambda kv: int(kv[0]))]
+    lines = ["ratio to the fastest peer measured in this run, on the same rays at the same "
+             "thread count (> 1: hitscan faster); (the peer it is)"]
+    body = _share_rows(result, 2)
     missing = set()
     for r in result["results"]:
         if is_peer(r) or r["structure"] == EMBREE:
@@ -731,7 +976,8 @@ def _fastest_peer_table(result: dict) -> list[str]:
         if str(r["threads"]) not in fastest:
             missing.add(r["threads"])
         body.append([_label(r), str(r["threads"]),
-                     *(_fmt(ratios[k]["ratio"]) if ratios.get(k) else "-" for k in kinds)])
+                     *(f"{_fmt(ratios[k]['ratio'])} ({peer_label(ratios[k]['peer'])})"
+                       if ratios.get(k) else "-" for k in kinds)])
     lines += _table(["structure", "threads", *kinds], body)
     if missing:
         lines.append("no peer measured at " + ", ".join(f"{t} thread(s)" for t in sorted(missing))
@@ -741,12 +987,18 @@ def _fastest_peer_table(result: dict) -> list[str]:
 
 
 def format_tables(result: dict) -> str:
-    """The bench result as plain-text tables: speed, ratio to Embree, agreement with naive."""
+    """The bench result as plain-text tables: speed (with a "not measured" row for each peer
+    asked for but absent), ratio to embreex, ratio to the fastest peer, agreement with naive,
+    cost per ray; each table opens with the share of each kind's rays that enter the root
+    box and that hit."""
     kinds = result["kinds"]
     m = result["machine"]
+    cam = result["camera"]
     lines = [f"scene {result['scene'] or '?'}: {result['triangles']:,} triangles; rays from a "
-             f"{result['size'][0]}x{result['size'][1]} {result['camera']['viewpoint']} camera; "
-             f"median of {result['repeat']} run(s) after a warm-up",
+             f"{result['size'][0]}x{result['size'][1]} {cam['viewpoint']} camera"
+             + (f" (asked: {cam['requested']})" if cam.get("requested") not in
+                (None, cam["viewpoint"], "given") else "")
+             + f"; median of {result['repeat']} run(s) after a warm-up",
              f"machine: {m['cores_usable']} cores usable ({m['cpu_count']} CPUs), "
              f"{m['platform']}; hitscan {m['hitscan']}",
              "rays: " + ", ".join(f"{k} {n:,}" for k, n in result["rays"].items()), ""]
@@ -757,11 +1009,13 @@ def format_tables(result: dict) -> str:
                  f"and EPO in triangle tests ({costs_text(tree_rows)})"
                  + ("; build options: " + ", ".join(f"{k} {v}" for k, v in opts.items())
                     if opts else ""))
-    body = [[_label(r, result), str(r["threads"]), _fmt(r["build_seconds"]),
-             _fmt(r.get("sah_cost")), _fmt(r.get("epo")), _fmt(r["bytes_per_triangle"]),
-             *(_fmt(r["mrays"][k]) for k in kinds)]
-            for r in result["results"]]
+    body = _share_rows(result, 6) + [
+        [_label(r, result), str(r["threads"]), _fmt(r["build_seconds"]),
+         _fmt(r.get("sah_cost")), _fmt(r.get("epo")), _fmt(r["bytes_per_triangle"]),
+         *(_fmt(r["mrays"][k]) for k in kinds)]
+        for r in result["results"]]
     lines += _table(["structure", "threads", "build s", "SAH", "EPO", "B/tri", *kinds], body)
+    lines += _not_measured_lines(result, max(len(r[0]) for r in body + [["structure"]]))
     if any(r["subset"] for r in result["results"]):
         lines.append(f"* naive: timed on at most {result['naive_max_rays']:,} rays of each kind "
                      f"(rays x triangles under {NAIVE_PAIRS:.0e})")
@@ -772,27 +1026,24 @@ def format_tables(result: dict) -> str:
     if emb["available"]:
         lines.append(f"ratio to Embree {emb['info']} on the same rays in this run (> 1: hitscan "
                      "faster; embreex is a serial loop, 1 thread)")
-        body = [[_label(r, result), str(r["threads"]),
-                 *(_fmt(r["ratio_to_embree"][k]) for k in kinds)]
-                for r in result["results"] if not is_peer(r) and r["structure"] != EMBREE]
+        body = _share_rows(result, 2) + [
+            [_label(r, result), str(r["threads"]), *(_fmt(r["ratio_to_embree"][k]) for k in kinds)]
+            for r in result["results"] if not is_peer(r) and r["structure"] != EMBREE]
         lines += _table(["structure", "threads", *kinds], body)
-        lines.append("")
-    elif emb["requested"]:
-        lines.append(f"Embree: not measured: {emb['info']}")
         lines.append("")
     lines += _fastest_peer_table(result)
 
     ref = result["agreement_reference"]["rays"]
     lines.append("agreement with naive on " + ", ".join(f"{n:,} {k}" for k, n in ref.items())
-                 + f" rays: hit / t (rel {T_RTOL:g}) / prim (ties allowed)")
-    body = []
+                 + f" rays: share of hit / t (rel {T_RTOL:g}) / prim (ties allowed)")
+    body = _share_rows(result, 1)
     for s, per_kind in result["agreement"].items():
         cells = []
         for k in kinds:
             a = per_kind[k]
             cells.append("/".join(f"{a[f]:.4f}" for f in ("hit", "t", "prim")
                                   if a[f] is not None))
-        body.append([PEER_LABELS.get(s, s), *cells])
+        body.append([peer_label(s), *cells])
     lines += _table(["structure", *kinds], body)
 
     cost = result.get("cost_per_ray") or {}
@@ -802,7 +1053,7 @@ def format_tables(result: dict) -> str:
                      "per ray that enters the root box, counted in one untimed run; predicted "
                      "by the SAH, without early termination; (n%): the share of the rays that "
                      "entered the root box, where not all did")
-        body = []
+        body = _share_rows(result, 2)
         for s, c in cost.items():
             p = c["predicted"]
             body.append([s + ("*" if c["subset"] else ""),

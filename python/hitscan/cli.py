@@ -239,9 +239,10 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--threads", type=_count, default=0, metavar="N",
                    help="threads for build and tiles (default: 0 = all cores)")
     r.add_argument("--camera", default=None, metavar="VIEW",
-                   help="the scene file's camera (default), outside (the benchmark view), inside "
-                   "(the interior view of sibenik or crytek_sponza) or eye/target as "
-                   "--camera=ex,ey,ez/tx,ty,tz")
+                   help="the scene file's camera (default), outside (the benchmark's outside "
+                   "view), inside (the interior view of sibenik or crytek_sponza), framing (the "
+                   "object fills the frame), auto (inside where known, else framing) or "
+                   "eye/target as --camera=ex,ey,ez/tx,ty,tz")
     r.add_argument("--samples", type=_positive, default=None, metavar="N",
                    help="camera samples per pixel (default: 1; path: 16); radiosity: rays "
                    f"per patch for the view factors (default: {RADIOSITY_SAMPLES})")
@@ -321,13 +322,18 @@ def _parser() -> argparse.ArgumentParser:
                    "hitscan_embree3_peer, one ray at a time and in 16-ray packets, at every "
                    "thread count; the driver is found through $HITSCAN_EMBREE3_PEER or in "
                    "build/release/bench), mitsuba (Mitsuba 3, llvm_ad_rgb, at every thread "
-                   "count); a peer that is missing is reported and left out")
-    b.add_argument("--embree3-quality", choices=["low", "medium", "high"], default="medium",
-                   help="build quality of the Embree 3 peer (default: medium, Embree's "
-                   "default; high adds spatial splits)")
-    b.add_argument("--camera", default="outside", metavar="VIEW",
-                   help="outside (default), inside (the interior view of sibenik or "
-                   "crytek_sponza) or eye/target as --camera=ex,ey,ez/tx,ty,tz")
+                   "count), tinybvh (BVH4_CPU and BVH8_CPU, BuildHQ and Build, single rays, "
+                   "through hitscan_tinybvh_peer: $HITSCAN_TINYBVH_PEER or build/release/"
+                   "bench); a peer that is missing is reported as not measured, with why")
+    b.add_argument("--embree3-quality", type=_names, default=["medium"], metavar="Q,Q",
+                   help="build qualities of the Embree 3 peer, each measured in the same run "
+                   "(comma list of low, medium, high; default: medium, Embree's default; high "
+                   "adds spatial splits, as Mitsuba 3 builds): --embree3-quality medium,high")
+    b.add_argument("--camera", default="auto", metavar="VIEW",
+                   help="auto (default: inside for sibenik and crytek_sponza, else framing), "
+                   "framing (the object fills the frame, seen from the outside view's "
+                   "direction), inside, outside (the view from outside the bounding box, "
+                   "where most rays miss) or eye/target as --camera=ex,ey,ez/tx,ty,tz")
     b.add_argument("--json", default=None, metavar="FILE", help="also write every figure as JSON")
     b.add_argument("--no-progress", action="store_true",
                    help="no progress bar (it is shown on stderr when that is a terminal)")
@@ -495,6 +501,11 @@ def _cmd_render(args) -> int:
     start = time.perf_counter()
     scene = build(desc.mesh, structure=args.structure, threads=args.threads)
     build_s = time.perf_counter() - start
+    if isinstance(viewpoint, str):  # auto, framing: placed with the mesh (probes through scene)
+        from .camera import resolve_viewpoint
+
+        w, h = args.size or (640, 480)
+        viewpoint, _ = resolve_viewpoint(desc.mesh, viewpoint, args.scene, w, h, scene)
     world = World(desc, scene)
     w, h = args.size or (None, None)
     values = _patch_radiosity(args, scene, viewpoint) if args.mode == "radiosity" else None
@@ -619,9 +630,9 @@ def _cmd_stats(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    from .bench import (PEERS, default_structures, embree3_status, embree_status,
-                        format_tables, mitsuba_status, run_bench)
-    from .camera import parse_viewpoint
+    from .bench import (EMBREE3_QUALITIES, PEERS, default_structures, embree3_status,
+                        embree_status, format_tables, mitsuba_status, run_bench, tinybvh_status)
+    from .camera import NAMED_VIEWPOINTS, parse_viewpoint
     from .rays import KINDS
 
     _check_structures("bench", args.structures or [])
@@ -637,6 +648,13 @@ def _cmd_bench(args) -> int:
                              f"{', '.join(PEERS)}")
     if args.compare is not None and not compare:
         raise UsageError("bench: --compare needs at least one peer")
+    qualities = list(dict.fromkeys(args.embree3_quality))
+    for q in qualities:
+        if q not in EMBREE3_QUALITIES:
+            raise UsageError(f"bench: unknown build quality {q!r} in --embree3-quality; "
+                             f"expected some of {', '.join(EMBREE3_QUALITIES)}")
+    if not qualities:
+        raise UsageError("bench: --embree3-quality needs at least one quality")
     mesh = _load(args.scene)
     if "embree" in compare:
         ok, why = embree_status()
@@ -650,12 +668,19 @@ def _cmd_bench(args) -> int:
         ok, why = mitsuba_status()
         if not ok:
             print(f"hitscan: warning: {why}; continuing without Mitsuba", file=sys.stderr)
+    if "tinybvh" in compare:
+        ok, why, _ = tinybvh_status()
+        if not ok:
+            print(f"hitscan: warning: tinybvh: {why}; continuing without tinybvh",
+                  file=sys.stderr)
     start = time.perf_counter()
     result = run_bench(mesh, args.structures or default_structures(mesh), args.kinds or KINDS,
                        args.repeat, args.threads, False, args.size,
-                       progress=sys.stderr.isatty() and not args.no_progress, camera=viewpoint,
+                       progress=sys.stderr.isatty() and not args.no_progress,
+                       camera=args.camera.strip() if args.camera.strip() in NAMED_VIEWPOINTS
+                       else viewpoint,  # a name, so that the JSON records which one was asked
                        name=os.path.basename(str(args.scene)), build_options=options,
-                       compare=compare, embree3_quality=args.embree3_quality)
+                       compare=compare, embree3_quality=qualities)
     result["wall_seconds"] = time.perf_counter() - start
     print(format_tables(result))
     print(f"\nbench took {result['wall_seconds']:.1f} s")

@@ -70,10 +70,11 @@ def _number(x) -> float | None:
 
 
 def scene_label(result: dict) -> str:
-    """A bench result's scene name, with the eye when the camera was not the default one."""
+    """A bench result's scene name, with the eye when the camera was not the outside one
+    ("default" in bench files written before the framing and inside cameras)."""
     name = result.get("scene") or "?"
     cam = result.get("camera") or {}
-    if cam.get("viewpoint", "default") != "default" and cam.get("eye"):
+    if cam.get("viewpoint", "default") not in ("default", "outside") and cam.get("eye"):
         name += ", eye (" + ", ".join(f"{c:g}" for c in cam["eye"]) + ")"
     return name
 

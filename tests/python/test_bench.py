@@ -12,11 +12,12 @@ import pytest
 
 import hitscan
 from hitscan import bench
-from hitscan.camera import default_camera, scene_frame
+from hitscan.camera import (INSIDE_VIEWPOINTS, default_camera, framing_camera, resolve_viewpoint,
+                            scene_frame)
 from hitscan.cli import main
 from hitscan.rays import KINDS, SHADOW_TMAX, RaySet, face_normals, make_rays
 
-from conftest import random_rays, random_soup
+from conftest import random_rays, random_soup, shared_scene
 
 SMALL = ["--size", "32x24", "--repeat", "1", "--threads", "1"]
 
@@ -25,6 +26,20 @@ REPO = Path(__file__).resolve().parents[2]
 #: The Embree 3 driver this checkout builds (tools/test.sh builds the release preset first).
 EMBREE3_DRIVER = Path(os.environ.get("HITSCAN_EMBREE3_PEER")
                       or REPO / "build" / "release" / "bench" / "hitscan_embree3_peer")
+
+
+#: The tinybvh driver; in CI (CI=true) tinybvh's header is at ../shared/peers/tinybvh, so the
+#: driver must have been built there and its tests must run.
+TINYBVH_DRIVER = Path(os.environ.get("HITSCAN_TINYBVH_PEER")
+                      or REPO / "build" / "release" / "bench" / "hitscan_tinybvh_peer")
+IN_CI = os.environ.get("CI", "").lower() == "true"
+
+
+def not_measured_row(text: str, label: str, why: str) -> bool:
+    """Whether the tables have the row "LABEL   not measured: WHY..." (padding as wide as the
+    labels)."""
+    return any(line.startswith(label + " ") and line[len(label):].lstrip().startswith(
+        "not measured: " + why) for line in text.splitlines())
 
 
 def has_embreex():
@@ -46,6 +61,27 @@ def embree3(monkeypatch):
 def no_embree3(monkeypatch, tmp_path):
     """HITSCAN_EMBREE3_PEER pointing at a file that does not exist."""
     monkeypatch.setenv("HITSCAN_EMBREE3_PEER", str(tmp_path / "no_such_driver"))
+
+
+@pytest.fixture
+def tinybvh(monkeypatch):
+    """The built tinybvh driver, pointed at through HITSCAN_TINYBVH_PEER; skips without it,
+    except in CI, where it must be there."""
+    if not (TINYBVH_DRIVER.is_file() and os.access(TINYBVH_DRIVER, os.X_OK)):
+        if IN_CI:
+            pytest.fail(f"CI=true but the tinybvh driver {TINYBVH_DRIVER} was not built "
+                        "(tinybvh's header should be at ../shared/peers/tinybvh)")
+        pytest.skip(f"tinybvh driver not built ({TINYBVH_DRIVER}; needs tinybvh's header)")
+    monkeypatch.setenv("HITSCAN_TINYBVH_PEER", str(TINYBVH_DRIVER))
+    ok, info, about = bench.tinybvh_status()
+    assert ok, info
+    return about
+
+
+@pytest.fixture
+def no_tinybvh(monkeypatch, tmp_path):
+    """HITSCAN_TINYBVH_PEER pointing at a file that does not exist."""
+    monkeypatch.setenv("HITSCAN_TINYBVH_PEER", str(tmp_path / "no_such_tinybvh"))
 
 
 @pytest.fixture(scope="module")
@@ -103,7 +139,8 @@ def test_agreement_counts_ties():
 
 
 def test_run_bench_in_process(bunny):
-    r = bench.run_bench(bunny, repeat=1, threads=[1], size=(32, 24))
+    # outside: few primary hits, so few secondary rays for naive to trace (this test is slow)
+    r = bench.run_bench(bunny, repeat=1, threads=[1], size=(32, 24), camera="outside")
     assert r["rays"]["primary"] == 32 * 24 and r["threads"] == [1]
     names = [row["structure"] for row in r["results"]]
     assert names == hitscan.structures()
@@ -155,8 +192,8 @@ def test_run_bench_in_process(bunny):
 def test_bench_cli_json(tmp_path):
     out = tmp_path / "b.json"
     p = subprocess.run([sys.executable, "-m", "hitscan", "bench", "bunny", *SMALL,
-                        "--json", str(out)], cwd=tmp_path, capture_output=True, text=True,
-                       timeout=300)
+                        "--camera", "outside", "--json", str(out)], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
     assert "MRays/s" in p.stdout and "bvh2.median" in p.stdout
     assert "cost per ray: measured vs predicted" in p.stdout
@@ -165,6 +202,7 @@ def test_bench_cli_json(tmp_path):
     assert r["triangles"] == 69451 and r["size"] == [32, 24] and r["repeat"] == 1
     assert r["machine"]["cpu_count"] >= 1 and r["machine"]["platform"]
     assert set(r["rays"]) == set(KINDS)
+    assert r["camera"]["viewpoint"] == r["camera"]["requested"] == "outside"
     for name, per_kind in r["agreement"].items():
         for k, a in per_kind.items():
             assert a["hit"] == 1.0, (name, k, a)
@@ -203,7 +241,7 @@ def test_bench_without_embreex(monkeypatch, capsys):
                  "--compare", "embree"]) == 0
     captured = capsys.readouterr()
     assert "continuing without Embree" in captured.err
-    assert "Embree: not measured" in captured.out
+    assert not_measured_row(captured.out, "embree (embreex)", "embreex is not importable")
 
 
 def test_bench_build_options(tmp_path, capsys):
@@ -220,7 +258,8 @@ def test_bench_build_options(tmp_path, capsys):
     assert header.split()[:6] == ["structure", "threads", "build", "s", "SAH", "EPO"]
     i = next(i for i, line in enumerate(lines) if line.startswith("cost per ray"))
     assert lines[i + 1].split() == ["structure", "predicted", "primary", "shadow"]
-    assert [line.split()[0] for line in lines[i + 2:i + 5]] == ["bvh2.median", "bvh2.sweep",
+    assert lines[i + 2].startswith("% rays in root box") and lines[i + 3].startswith("% rays that hit")
+    assert [line.split()[0] for line in lines[i + 4:i + 7]] == ["bvh2.median", "bvh2.sweep",
                                                                  "bvh2.binned"]
     r = json.loads(out.read_text())
     assert r["build_options"] == {"max_leaf_size": 8, "bin_count": 4, "traversal_cost": 3.0}
@@ -286,7 +325,7 @@ def test_embree3_driver_absent(no_embree3, tmp_path, capsys):
                  "--compare", "embree", "--no-progress", "--json", str(out)]) == 0
     captured = capsys.readouterr()
     assert "continuing without Embree 3" in captured.err
-    assert "Embree 3: not measured: HITSCAN_EMBREE3_PEER=" in captured.out
+    assert not_measured_row(captured.out, "embree3 medium", "HITSCAN_EMBREE3_PEER=")
     r = json.loads(out.read_text())
     e3 = r["peers"]["embree3"]
     assert e3["requested"] and not e3["available"] and "no_such_driver" in e3["info"]
@@ -326,20 +365,24 @@ def test_embree3_driver_agrees_with_naive(embree3, tmp_path):
 
 
 def test_bench_compare_embree3_rows(embree3, bunny):
+    """Both build qualities side by side in one run, each in both modes at each thread count."""
     r = bench.run_bench(bunny, ["bvh2.binned"], ["primary", "shadow"], repeat=1, threads=[1, 2],
-                        size=(32, 24), compare=["embree"])
+                        size=(32, 24), compare=["embree"], embree3_quality="medium,high")
     e3 = r["peers"]["embree3"]
-    assert e3["available"] and e3["build_quality"] == "medium" and e3["driver"]
+    assert e3["available"] and e3["build_quality"] == ["medium", "high"] and e3["driver"]
+    assert e3["qualities"] == {"medium": {"available": True}, "high": {"available": True}}
     rows = [row for row in r["results"] if row.get("peer") == "embree3"]
-    assert [(row["mode"], row["threads"]) for row in rows] == [
-        ("single", 1), ("single", 2), ("packet16", 1), ("packet16", 2)]
+    assert [(row["build_quality"], row["mode"], row["threads"]) for row in rows] == [
+        (q, m, t) for q in ("medium", "high") for m in ("single", "packet16") for t in (1, 2)]
     for row in rows:
+        assert row["structure"] == f"embree3.{row['build_quality']}.{row['mode']}"
         assert row["build_seconds"] > 0 and row["sah_cost"] is None
         assert all(row["mrays"][k] > 0 for k in ("primary", "shadow"))
         assert row["rays"] == {k: r["rays"][k] for k in ("primary", "shadow")}
-    for name in ("embree3.single", "embree3.packet16"):
-        for k, a in r["agreement"][name].items():
-            assert a["hit"] >= 0.99 and (a["t"] is None or a["t"] >= 0.99), (name, k, a)
+    for q in ("medium", "high"):
+        for mode in ("single", "packet16"):
+            for k, a in r["agreement"][f"embree3.{q}.{mode}"].items():
+                assert a["hit"] >= 0.99 and (a["t"] is None or a["t"] >= 0.99), (q, mode, k, a)
     for row in r["results"]:
         if row.get("peer") is None:
             ratios = row["ratio_to_fastest_peer"]
@@ -348,8 +391,10 @@ def test_bench_compare_embree3_rows(embree3, bunny):
                 assert ratios[k]["peer"] == best["peer"]
                 assert ratios[k]["ratio"] == pytest.approx(row["mrays"][k] / best["mrays"])
     table = bench.format_tables(r)
-    assert "ratio to the fastest peer" in table and "(fastest peer)" in table
-    assert "embree3 packet16" in table and "embree3 single" in table
+    assert "ratio to the fastest peer" in table
+    for label in ("embree3 medium packet16", "embree3 high single", "embree3 high packet16"):
+        assert label in table
+    assert r["not_measured"] == []
 
 
 def test_bench_compare_option_lists(monkeypatch, no_embree3, capsys):
@@ -363,9 +408,16 @@ def test_bench_compare_option_lists(monkeypatch, no_embree3, capsys):
     monkeypatch.setattr(bench, "run_bench", fake_run_bench)
     monkeypatch.setattr(bench, "mitsuba_status", lambda: (True, "fake"))
     assert main(["bench", *SMALL, "--compare", "mitsuba,embree", "--compare", "embree"]) == 0
-    assert seen["compare"] == ["mitsuba", "embree"] and seen["embree3_quality"] == "medium"
+    assert seen["compare"] == ["mitsuba", "embree"] and seen["embree3_quality"] == ["medium"]
+    assert seen["camera"] == "auto"  # the default: inside or framing, resolved with the mesh
+    assert main(["bench", *SMALL, "--compare", "tinybvh", "--embree3-quality", "medium,high",
+                 "--camera", "outside"]) == 0
+    assert seen["compare"] == ["tinybvh"] and seen["embree3_quality"] == ["medium", "high"]
+    assert seen["camera"] == "outside"
     assert main(["bench", *SMALL, "--compare", "embree,optix"]) == 2
     assert "unknown peer 'optix'" in capsys.readouterr().err
+    assert main(["bench", *SMALL, "--embree3-quality", "medium,best"]) == 2
+    assert "unknown build quality 'best'" in capsys.readouterr().err
 
 
 def test_bench_without_mitsuba(monkeypatch, capsys):
@@ -374,7 +426,7 @@ def test_bench_without_mitsuba(monkeypatch, capsys):
                  "--compare", "mitsuba", "--no-progress"]) == 0
     captured = capsys.readouterr()
     assert "continuing without Mitsuba" in captured.err
-    assert "Mitsuba: not measured: mitsuba is not importable" in captured.out
+    assert not_measured_row(captured.out, "mitsuba", "mitsuba is not importable")
 
 
 def test_bench_compare_mitsuba(bunny):
@@ -437,3 +489,212 @@ def test_dump_bench_rays_round_trip(tmp_path):
     lines = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.splitlines()
     got = {r["ray_type"]: (r["rays"], r["hits"]) for r in map(json.loads, lines)}
     assert got == {k: (len(rs), hits[k]) for k, rs in expected.items()}
+
+
+# --- tinybvh, the honest camera, ray shares, fastest-peer cells, "not measured" rows ---------
+
+def test_tinybvh_driver_agrees_with_naive(tinybvh):
+    """Every layout and build of the tinybvh driver on a random soup: directions of random
+    length (its t is a length, the driver's is parametric), per-ray tmin (its rays have none:
+    the origin moves) and tmax, both queries, a partial chunk, two thread counts."""
+    rng = np.random.default_rng(11)
+    v, f = random_soup(rng, 400, 0.3)
+    mesh = hitscan.Mesh(v, f)
+    o, d = random_rays(rng, 1000 + 13)
+    d *= rng.uniform(0.2, 5.0, (len(d), 1))  # not unit length
+    n = len(o)
+    tmin = np.where(np.arange(n) % 3 == 0, 0.3, 0.0).astype(np.float32)
+    tmax = np.where(np.arange(n) % 5 == 0, 0.8, np.inf).astype(np.float32)
+    sets = {q: RaySet(q, o.astype(np.float32), d.astype(np.float32), tmin, tmax, q)
+            for q in ("intersect", "occluded")}
+    out, answers = bench.run_tinybvh(tinybvh["driver"], mesh, sets, [1, 2], 1)
+    modes = [f"{layout}.{b}" for layout in ("bvh4_cpu", "bvh8_cpu") for b in ("hq", "plain")]
+    assert list(out["modes"]) == modes and out["threads"] == [1, 2]
+    assert {m: v["build"] for m, v in out["modes"].items()} == {
+        "bvh4_cpu.hq": "BuildHQ", "bvh4_cpu.plain": "Build", "bvh8_cpu.hq": "BuildHQ",
+        "bvh8_cpu.plain": "Build"}
+    naive = hitscan.build(mesh, structure="naive")
+    for q, rs in sets.items():
+        ref = rs.trace(naive)
+        hits = int(np.sum(ref)) if q == "occluded" else int(np.sum(ref.prim >= 0))
+        assert 0.15 * n < hits < 0.9 * n  # both answers are common: a real check
+        for mode in modes:
+            assert out["modes"][mode]["build_seconds"] > 0
+            assert all(out["modes"][mode]["seconds"][q][t] > 0 for t in ("1", "2"))
+            a = bench.agreement(ref, answers[q][mode], q)
+            assert a["hit"] >= 0.995 and (a["t"] is None or a["t"] >= 0.995), (q, mode, a)
+            if q == "intersect":
+                got = answers[q][mode]
+                same = (got.prim == ref.prim) & (ref.prim >= 0)
+                assert same.sum() > 0.99 * (ref.prim >= 0).sum()
+                assert np.allclose(got.u[same], ref.u[same], atol=1e-4)
+                assert np.allclose(got.v[same], ref.v[same], atol=1e-4)
+                assert np.all(got.t[got.prim < 0] == np.inf)
+
+
+def test_tinybvh_driver_rejects_bad_rays(tinybvh, tmp_path):
+    """A zero direction is an error that names the ray, not a crash inside tinybvh."""
+    mesh = hitscan.Mesh(np.eye(3), np.array([[0, 1, 2]]))
+    d = np.array([[1, 1, 1], [0, 0, 0]], np.float32)
+    rs = RaySet("intersect", np.zeros((2, 3), np.float32), d, np.zeros(2, np.float32),
+                np.full(2, np.inf, np.float32), "intersect")
+    with pytest.raises(RuntimeError, match=r"ray 1 has .*non-zero direction"):
+        bench.run_tinybvh(tinybvh["driver"], mesh, {"bad": rs}, [1], 1)
+
+
+def test_bench_compare_tinybvh_rows(tinybvh, bunny):
+    r = bench.run_bench(bunny, ["bvh2.binned"], ["primary", "random"], repeat=1, threads=[1, 2],
+                        size=(32, 24), compare=["tinybvh"])
+    tb = r["peers"]["tinybvh"]
+    assert tb["available"] and tb["driver"] and set(tb["modes"]) == {
+        "bvh4_cpu.hq", "bvh4_cpu.plain", "bvh8_cpu.hq", "bvh8_cpu.plain"}
+    rows = [row for row in r["results"] if row.get("peer") == "tinybvh"]
+    assert len(rows) == 4 * 2
+    for row in rows:
+        assert row["structure"] == f"tinybvh.{row['mode']}"
+        assert row["build"] == ("BuildHQ" if row["mode"].endswith(".hq") else "Build")
+        assert all(row["mrays"][k] > 0 for k in ("primary", "random"))
+    for mode in tb["modes"]:
+        for k, a in r["agreement"][f"tinybvh.{mode}"].items():
+            assert a["hit"] >= 0.99 and a["t"] >= 0.99, (mode, k, a)
+    table = bench.format_tables(r)
+    assert "tinybvh bvh8_cpu hq" in table and "tinybvh: tinybvh 1.6" in table
+    assert "(tinybvh " in table  # the only peer: it is named in every ratio cell
+    assert r["not_measured"] == []
+
+
+def test_framing_camera_fills_the_frame(bunny):
+    """From the framing camera nearly every primary ray hits the bunny; from the outside
+    camera most miss (the reason for the rule)."""
+    scene = hitscan.build(bunny)
+    cam = framing_camera(bunny, 64, 48, scene)
+    o, d = cam.rays()
+    framed = float(np.mean(scene.intersect(o, d).prim >= 0))
+    o, d = default_camera(bunny.bounds, 64, 48).rays()
+    outside = float(np.mean(scene.intersect(o, d).prim >= 0))
+    assert framed >= 0.9 and outside < 0.4, (framed, outside)
+    # The eye is outside the (closed, consistently wound) bunny: it sees front faces.
+    o, d = cam.rays()
+    hits = scene.intersect(o, d)
+    hit = hits.prim >= 0
+    front = np.sum(face_normals(bunny, hits.prim[hit]) * d[hit], axis=1) < 0
+    assert np.mean(front) > 0.95
+    # It looks along the outside camera's direction.
+    out = default_camera(bunny.bounds, 64, 48)
+    assert np.allclose(out.basis()[0], cam.basis()[0], atol=1e-9)
+    # auto is framing for objects and inside for the interiors.
+    assert resolve_viewpoint(bunny, "auto", "bunny", 64, 48, scene)[1] == "framing"
+    assert resolve_viewpoint(bunny, "auto", "x/sibenik.ply", 64, 48, scene) == (
+        INSIDE_VIEWPOINTS["sibenik"], "inside")
+    assert resolve_viewpoint(bunny, "outside", "bunny")[0] is None
+    with pytest.raises(hitscan.HitscanError, match="no inside viewpoint"):
+        resolve_viewpoint(bunny, "inside", "bunny")
+
+
+def test_inside_camera_most_rays_hit():
+    mesh = hitscan.load(str(shared_scene("sibenik.ply")))
+    r = bench.run_bench(mesh, ["bvh8"], ["primary"], repeat=1, threads=[1], size=(32, 24),
+                        name="sibenik.ply")
+    assert r["camera"]["viewpoint"] == "inside" and r["camera"]["requested"] == "auto"
+    assert r["camera"]["eye"] == list(INSIDE_VIEWPOINTS["sibenik"][0])
+    assert r["ray_shares"]["primary"]["hit"] >= 0.9
+    assert r["ray_shares"]["primary"]["in_root_box"] == 1.0  # the eye is inside the box
+
+
+def test_root_box_share_against_numpy():
+    """Rays built to enter the box or not: towards points inside it, away from it, parallel to
+    a face outside its slab, from inside, and segments that stop short or start past it."""
+    rng = np.random.default_rng(5)
+    lo, hi = np.array([-1.0, 0.0, 2.0]), np.array([1.0, 3.0, 2.5])
+    n = 400
+    o = lo - 2 + rng.random((n, 3)) * (hi - lo + 4)
+    inside_o = np.all((o >= lo) & (o <= hi), axis=1)
+    target = lo + rng.random((n, 3)) * (hi - lo)
+    d = target - o
+    kind = np.arange(n) % 5
+    d[kind == 1] *= -1                                            # away from the box ...
+    tmax = np.full(n, np.inf)
+    tmin = np.zeros(n)
+    tmax[kind == 2] = 1e-6                                        # stops before the box ...
+    tmin[kind == 3] = 1e3                                         # starts past it ...
+    d[kind == 4] = [0.0, 0.0, 1.0]                                # parallel to z
+    o[kind == 4, 0] = np.where(np.arange(np.sum(kind == 4)) % 2, 5.0, 0.0)  # in or out of x
+    o[kind == 4, 1] = 1.0
+    inside_o = np.all((o >= lo) & (o <= hi), axis=1)
+    expected = np.where(kind == 0, True, inside_o)                # ... unless it starts inside
+    expected[kind == 3] = False                                   # (past it even from inside)
+    expected[kind == 4] = (o[kind == 4, 0] == 0.0) & (o[kind == 4, 2] <= hi[2])
+    rs = RaySet("test", o.astype(np.float32), d.astype(np.float32), tmin.astype(np.float32),
+                tmax.astype(np.float32), "intersect")
+    assert bench.root_box_share(rs, (lo, hi)) == pytest.approx(np.mean(expected))
+    assert 0.2 < np.mean(expected) < 0.8
+
+
+def test_ray_shares_in_every_table(bunny):
+    r = bench.run_bench(bunny, ["bvh2.binned"], ["primary", "shadow"], repeat=1, threads=[1],
+                        size=(32, 24), camera="outside")
+    rays = make_rays(bunny, None, 32, 24, ["primary", "shadow"])
+    scene = hitscan.build(bunny)
+    hit = scene.intersect(rays["primary"].origins, rays["primary"].directions).prim >= 0
+    shares = r["ray_shares"]
+    assert shares["primary"]["hit"] == pytest.approx(np.mean(hit))
+    blocked = rays["shadow"].trace(scene)
+    assert shares["shadow"]["hit"] == pytest.approx(np.mean(blocked))
+    # From outside, the rays that enter the root box are those the counted runs saw enter it.
+    counted = r["cost_per_ray"]["bvh2.binned"]["measured"]
+    for k in ("primary", "shadow"):
+        assert shares[k]["in_root_box"] * shares[k]["rays"] == pytest.approx(
+            counted[k]["rays_in_root"], abs=2)
+    assert shares["primary"]["in_root_box"] < 0.6 and shares["shadow"]["in_root_box"] == 1.0
+    table = bench.format_tables(r)
+    assert table.count("% rays in root box") == table.count("% rays that hit") == 3
+    pct = f"{np.floor(1000 * np.mean(hit)) / 10:.1f}%"
+    assert any(line.startswith("% rays that hit") and pct in line for line in table.splitlines())
+
+
+def test_fastest_peer_named_in_each_cell():
+    rows = [{**_row("bvh8", 1, primary=10.0, random=2.0), "subset": False},
+            {**_row("bvh8", 2, primary=20.0, random=4.0), "subset": False},
+            _row("embree3.medium.packet16", 1, "embree3", primary=16.0, random=3.5),
+            _row("tinybvh.bvh8_cpu.hq", 1, "tinybvh", primary=12.0, random=4.0),
+            _row("mitsuba", 2, "mitsuba", primary=24.0, random=5.0)]
+    result = {"kinds": ["primary", "random"], "results": rows,
+              "fastest_peer": bench.add_peer_ratios(rows, ["primary", "random"]),
+              "ray_shares": {"primary": {"in_root_box": 0.5, "hit": 0.25},
+                             "random": {"in_root_box": 1.0, "hit": 0.999}}}
+    lines = bench._fastest_peer_table(result)
+    cells = {tuple(line.split()[:2]): line for line in lines if line.startswith("bvh8")}
+    assert "0.625 (embree3 medium packet16)" in cells[("bvh8", "1")]
+    assert "0.500 (tinybvh bvh8_cpu hq)" in cells[("bvh8", "1")]
+    assert "0.833 (mitsuba)" in cells[("bvh8", "2")] and "0.800 (mitsuba)" in cells[("bvh8", "2")]
+    shares = [line for line in lines if line.startswith("% rays")]
+    assert shares[0].split()[-2:] == ["50.0%", "100%"] and shares[1].split()[-2:] == ["25.0%", "99.9%"]
+
+
+def test_not_measured_rows(monkeypatch, no_embree3, no_tinybvh, tmp_path, capsys):
+    """Every peer asked for but absent is a row saying why, in the table and the JSON."""
+    monkeypatch.setattr(bench, "embree_status", lambda: (False, "embreex is not importable"))
+    monkeypatch.setattr(bench, "mitsuba_status", lambda: (False, "mitsuba is not installed"))
+    out = tmp_path / "n.json"
+    assert main(["bench", *SMALL, "--structures", "bvh2.median", "--kinds", "primary",
+                 "--compare", "embree,mitsuba,tinybvh", "--embree3-quality", "medium,high",
+                 "--no-progress", "--json", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert "continuing without tinybvh" in captured.err
+    r = json.loads(out.read_text())
+    labels = [n["label"] for n in r["not_measured"]]
+    assert labels == ["embree (embreex)", "embree3 medium", "embree3 high", "mitsuba", "tinybvh"]
+    why = {n["label"]: n["why"] for n in r["not_measured"]}
+    assert "HITSCAN_TINYBVH_PEER=" in why["tinybvh"] and "no_such_tinybvh" in why["tinybvh"]
+    for label in labels:
+        assert not_measured_row(captured.out, label, why[label]), label
+    assert [row["structure"] for row in r["results"]] == ["bvh2.median"]
+    assert "fastest peer" not in captured.out  # no peer measured: no ratio table
+
+
+def test_tinybvh_driver_not_built_says_why(monkeypatch, tmp_path):
+    monkeypatch.delenv("HITSCAN_TINYBVH_PEER", raising=False)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(bench, "_source_tree", lambda: tmp_path)  # a tree without the header
+    ok, why, _ = bench.tinybvh_status()
+    assert not ok and "tinybvh's header is missing" in why and "hitscan_tinybvh_peer not built" in why
