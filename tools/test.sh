@@ -13,4 +13,4 @@ done
 echo "== Python tests"
 python -m pytest -q
 echo "== benchmark smoke run"
-hitscan bench bunny --size 64x48 --repeat 1 --compare embree
+hitscan bench bunny --size 64x48 --repeat 1 --compare embree,tinybvh
