@@ -455,8 +455,8 @@ def test_dump_bench_rays_round_trip(tmp_path):
     """tools/dump_bench_rays.py writes the benchmark's rays; hitscan_bench_trace --ray-file (when
     built) traces exactly those rays and finds the hits that hitscan finds on them."""
     subprocess.run([sys.executable, str(REPO / "tools" / "dump_bench_rays.py"), "bunny",
-                    "--size", "64x48", "--subset", "1000", "--out", str(tmp_path)], check=True,
-                   capture_output=True)
+                    "--size", "64x48", "--subset", "1000", "--out", str(tmp_path), "--camera",
+                    "outside"], check=True, capture_output=True)
     mesh = hitscan.load("bunny")
     expected = {k: rs.subset(slice(max(0, len(rs) // 2 - 500) if k == "primary" else 0,
                                    None)).subset(slice(0, 1000))
