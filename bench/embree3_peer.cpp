@@ -31,11 +31,11 @@ namespace {
 
 using peer::Answers;
 using peer::fail;
+using peer::json_string;
 using peer::kChunk;
 using peer::kInf;
 using peer::MeshData;
 using peer::RaySet;
-using peer::json_string;
 using peer::split;
 using peer::to_int;
 

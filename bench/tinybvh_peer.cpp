@@ -21,9 +21,6 @@
 // Output: one JSON object on stdout; with --hits DIR, each ray set's answers of the last timed
 // run in DIR/NAME.MODE.hits, MODE being LAYOUT.BUILD (e.g. bvh8_cpu.hq).
 
-#define TINYBVH_IMPLEMENTATION
-#include "tiny_bvh.h"
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -33,6 +30,10 @@
 #include <vector>
 
 #include "peer_driver.hpp"
+
+// tinybvh's implementation is compiled here, its one translation unit.
+#define TINYBVH_IMPLEMENTATION
+#include "tiny_bvh.h"
 
 namespace {
 
@@ -119,10 +120,9 @@ struct Timings {
 };
 
 template <class Bvh>
-Timings measure(const std::vector<tinybvh::bvhvec4>& soup, bool hq,
-                const std::vector<RaySet>& sets, const std::vector<PreparedRays>& prepared,
-                const std::vector<int>& thread_counts, int repeat, const std::string& hits_dir,
-                const std::string& mode) {
+Timings measure(const std::vector<tinybvh::bvhvec4>& soup, bool hq, const std::vector<RaySet>& sets,
+                const std::vector<PreparedRays>& prepared, const std::vector<int>& thread_counts,
+                int repeat, const std::string& hits_dir, const std::string& mode) {
   Timings out;
   Built<Bvh> built;
   out.build_seconds = peer::median_seconds(repeat, [&] {
@@ -245,15 +245,14 @@ int main(int argc, char** argv) {
     for (const auto& build : builds) {
       const std::string mode = layout + "." + build;
       const bool hq = build == "hq";
-      const Timings t =
-          layout == "bvh4_cpu"
-              ? measure<tinybvh::BVH4_CPU>(soup, hq, sets, prepared, thread_counts, repeat,
-                                           hits_dir, mode)
-              : measure<tinybvh::BVH8_CPU>(soup, hq, sets, prepared, thread_counts, repeat,
-                                           hits_dir, mode);
+      const Timings t = layout == "bvh4_cpu"
+                            ? measure<tinybvh::BVH4_CPU>(soup, hq, sets, prepared, thread_counts,
+                                                         repeat, hits_dir, mode)
+                            : measure<tinybvh::BVH8_CPU>(soup, hq, sets, prepared, thread_counts,
+                                                         repeat, hits_dir, mode);
       modes_json += (modes_json.empty() ? "" : ", ") + json_string(mode) +
-                    ": {\"layout\": " + json_string(layout) + ", \"build\": " +
-                    json_string(hq ? "BuildHQ" : "Build") +
+                    ": {\"layout\": " + json_string(layout) +
+                    ", \"build\": " + json_string(hq ? "BuildHQ" : "Build") +
                     ", \"build_seconds\": " + peer::json_number(t.build_seconds) +
                     ", \"seconds\": {";
       for (std::size_t k = 0; k < sets.size(); ++k)
@@ -266,14 +265,14 @@ int main(int argc, char** argv) {
   std::string out = "{\"peer\": \"tinybvh\", " + about +
                     ", \"input\": \"triangle soup (3 vertices per triangle)\""
                     ", \"build_threads\": \"tinybvh's own, above about 50k triangles\""
-                    ", \"chunk_rays\": " + std::to_string(peer::kChunk) +
-                    ", \"repeat\": " + std::to_string(repeat) +
+                    ", \"chunk_rays\": " +
+                    std::to_string(peer::kChunk) + ", \"repeat\": " + std::to_string(repeat) +
                     ", \"triangles\": " + std::to_string(mesh.face_count) +
                     ", \"threads\": " + peer::json_int_list(thread_counts) + ", \"rays\": {";
   for (std::size_t k = 0; k < sets.size(); ++k)
-    out += (k ? ", " : "") + json_string(sets[k].name) + ": {\"rays\": " +
-           std::to_string(sets[k].n) + ", \"query\": " +
-           json_string(sets[k].occluded ? "occluded" : "intersect") + "}";
+    out += (k ? ", " : "") + json_string(sets[k].name) +
+           ": {\"rays\": " + std::to_string(sets[k].n) +
+           ", \"query\": " + json_string(sets[k].occluded ? "occluded" : "intersect") + "}";
   out += "}, \"modes\": {" + modes_json + "}}";
   std::printf("%s\n", out.c_str());
   return 0;

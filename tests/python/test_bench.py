@@ -258,7 +258,8 @@ def test_bench_build_options(tmp_path, capsys):
     assert header.split()[:6] == ["structure", "threads", "build", "s", "SAH", "EPO"]
     i = next(i for i, line in enumerate(lines) if line.startswith("cost per ray"))
     assert lines[i + 1].split() == ["structure", "predicted", "primary", "shadow"]
-    assert lines[i + 2].startswith("% rays in root box") and lines[i + 3].startswith("% rays that hit")
+    assert lines[i + 2].startswith("% rays in root box")
+    assert lines[i + 3].startswith("% rays that hit")
     assert [line.split()[0] for line in lines[i + 4:i + 7]] == ["bvh2.median", "bvh2.sweep",
                                                                  "bvh2.binned"]
     r = json.loads(out.read_text())
@@ -668,7 +669,8 @@ def test_fastest_peer_named_in_each_cell():
     assert "0.500 (tinybvh bvh8_cpu hq)" in cells[("bvh8", "1")]
     assert "0.833 (mitsuba)" in cells[("bvh8", "2")] and "0.800 (mitsuba)" in cells[("bvh8", "2")]
     shares = [line for line in lines if line.startswith("% rays")]
-    assert shares[0].split()[-2:] == ["50.0%", "100%"] and shares[1].split()[-2:] == ["25.0%", "99.9%"]
+    assert shares[0].split()[-2:] == ["50.0%", "100%"]
+    assert shares[1].split()[-2:] == ["25.0%", "99.9%"]
 
 
 def test_not_measured_rows(monkeypatch, no_embree3, no_tinybvh, tmp_path, capsys):
@@ -697,4 +699,5 @@ def test_tinybvh_driver_not_built_says_why(monkeypatch, tmp_path):
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(bench, "_source_tree", lambda: tmp_path)  # a tree without the header
     ok, why, _ = bench.tinybvh_status()
-    assert not ok and "tinybvh's header is missing" in why and "hitscan_tinybvh_peer not built" in why
+    assert not ok and "tinybvh's header is missing" in why
+    assert "hitscan_tinybvh_peer not built" in why
