@@ -133,4 +133,131 @@ void ThreadPool::run_all(std::vector<std::function<void()>>& tasks, unsigned thr
   });
 }
 
+// ---- TaskGroup ------------------------------------------------------------------------
+
+struct TaskGroup::Task {
+  const std::function<void()>* body = nullptr;
+  bool done = false;  // under State::mutex
+  std::exception_ptr error;
+};
+
+struct TaskGroup::State {
+  std::mutex mutex;
+  std::condition_variable changed;  // a task was queued or finished, or the group closed
+  std::deque<Task*> queue;
+  bool closing = false;
+  unsigned inside = 0;  // workers currently in help()
+
+  // A worker's life in the group: take tasks until it closes.
+  void help() {
+    std::unique_lock lock(mutex);
+    if (closing) return;
+    ++inside;
+    for (;;) {
+      changed.wait(lock, [&] { return closing || !queue.empty(); });
+      if (queue.empty()) break;
+      Task* t = queue.front();
+      queue.pop_front();
+      lock.unlock();
+      run(*t);
+      lock.lock();
+    }
+    --inside;
+    changed.notify_all();
+  }
+
+  void run(Task& t) {
+    try {
+      (*t.body)();
+    } catch (...) {
+      t.error = std::current_exception();
+    }
+    std::lock_guard lock(mutex);
+    t.done = true;
+    changed.notify_all();
+  }
+};
+
+TaskGroup::TaskGroup(ThreadPool& pool, unsigned threads)
+    : state_(std::make_shared<State>()),
+      threads_(threads == 0 ? pool.max_threads() : std::min(threads, pool.max_threads())) {
+  for (unsigned i = 1; i < threads_; ++i) pool.submit([state = state_] { state->help(); });
+}
+
+TaskGroup::~TaskGroup() {
+  std::unique_lock lock(state_->mutex);
+  state_->closing = true;
+  state_->changed.notify_all();
+  // Workers that have not started yet find the group closed and leave at once.
+  state_->changed.wait(lock, [&] { return state_->inside == 0; });
+}
+
+void TaskGroup::run_task(Task& t) { state_->run(t); }
+
+void TaskGroup::fork_join(const std::function<void()>& a, const std::function<void()>& b) {
+  if (threads_ <= 1) {  // in order, b even when a throws, as on several threads
+    std::exception_ptr error;
+    try {
+      a();
+    } catch (...) {
+      error = std::current_exception();
+    }
+    b();
+    if (error) std::rethrow_exception(error);
+    return;
+  }
+  State& s = *state_;
+  Task forked;
+  forked.body = &b;
+  {
+    std::lock_guard lock(s.mutex);
+    s.queue.push_back(&forked);
+  }
+  s.changed.notify_one();
+  std::exception_ptr error;
+  try {
+    a();
+  } catch (...) {
+    error = std::current_exception();
+  }
+  std::unique_lock lock(s.mutex);
+  // Not taken yet: run it here (every task forked after it by this thread has been joined).
+  const auto it = std::find(s.queue.begin(), s.queue.end(), &forked);
+  if (it != s.queue.end()) {
+    s.queue.erase(it);
+    lock.unlock();
+    run_task(forked);
+    lock.lock();
+  }
+  // Taken by another member: help with whatever is queued until it is done.
+  while (!forked.done) {
+    if (s.queue.empty()) {
+      s.changed.wait(lock, [&] { return forked.done || !s.queue.empty(); });
+      continue;
+    }
+    Task* t = s.queue.front();
+    s.queue.pop_front();
+    lock.unlock();
+    run_task(*t);
+    lock.lock();
+  }
+  lock.unlock();
+  if (error) std::rethrow_exception(error);
+  if (forked.error) std::rethrow_exception(forked.error);
+}
+
+void TaskGroup::parallel_for(std::size_t count, std::size_t grain,
+                             const std::function<void(std::size_t, std::size_t)>& body) {
+  grain = std::max<std::size_t>(grain, 1);
+  // Halves until a range is one chunk: [begin, end) in whole chunks but the last.
+  const std::function<void(std::size_t, std::size_t)> split = [&](std::size_t begin,
+                                                                  std::size_t end) {
+    if (threads_ <= 1 || end - begin <= grain) return body(begin, end);
+    const std::size_t chunks = (end - begin + grain - 1) / grain;
+    const std::size_t mid = begin + chunks / 2 * grain;
+    fork_join([&] { split(begin, mid); }, [&] { split(mid, end); });
+  };
+  if (count > 0) split(0, count);
+}
+
 }  // namespace hitscan

@@ -5,10 +5,13 @@
 // in the caller.
 #pragma once
 
+#include <atomic>
 #include <condition_variable>
 #include <cstddef>
 #include <deque>
+#include <exception>
 #include <functional>
+#include <memory>
 #include <mutex>
 #include <thread>
 #include <vector>
@@ -37,6 +40,7 @@ class ThreadPool {
   void run_all(std::vector<std::function<void()>>& tasks, unsigned threads);
 
  private:
+  friend class TaskGroup;
   void worker_loop();
   void submit(std::function<void()> task);
 
@@ -45,6 +49,39 @@ class ThreadPool {
   std::mutex mutex_;
   std::condition_variable wake_;
   bool stopping_ = false;
+};
+
+/// Fork-join parallelism for recursive builders, on up to `threads` threads: the caller and
+/// threads - 1 pool workers, which stay in the group until it is destroyed. Forked tasks go
+/// to one list that every member takes from, oldest (largest subtree) first, and a thread
+/// that waits for a task it forked runs other tasks meanwhile: no member idles while work is
+/// queued, however unequal the halves of a split (parallel_for's caller would block). A
+/// group whose workers are busy elsewhere still finishes: the caller then does everything.
+class TaskGroup {
+ public:
+  TaskGroup(ThreadPool& pool, unsigned threads);
+  ~TaskGroup();
+  TaskGroup(const TaskGroup&) = delete;
+  TaskGroup& operator=(const TaskGroup&) = delete;
+
+  /// Members of the group (1: everything runs inline, in order).
+  unsigned threads() const { return threads_; }
+
+  /// Runs a and b, b possibly on another member; returns when both are done. An exception
+  /// of either is rethrown here (a's first).
+  void fork_join(const std::function<void()>& a, const std::function<void()>& b);
+
+  /// body(begin, end) over [0, count) in chunks of about `grain` items (at least one),
+  /// split in halves through fork_join.
+  void parallel_for(std::size_t count, std::size_t grain,
+                    const std::function<void(std::size_t, std::size_t)>& body);
+
+ private:
+  struct Task;
+  struct State;
+  void run_task(Task& t);
+  std::shared_ptr<State> state_;
+  unsigned threads_;
 };
 
 /// Effective thread count for a request (0 = all hardware threads).
