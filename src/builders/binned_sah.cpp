@@ -1,8 +1,12 @@
 // Binned SAH (Wald 2007, "On fast construction of SAH-based bounding volume hierarchies"):
 // at each node the centroids fall into K equal bins per axis; one sweep over the bins' prefix
 // and suffix boxes evaluates the K - 1 planes of each axis in O(K), and the primitives are
-// partitioned in place by bin, so a level costs O(N) and the build O(N log N). Parallel over
-// subtrees, and near the root also over the primitives of a node while binning.
+// partitioned in place by bin, so a level costs O(N) and the build O(N log N). Nodes of a few
+// primitives, where clearing and sweeping 3K bins costs more than the primitives do, take the
+// exact sweep over their sorted centroids instead (MacDonald and Booth 1990), which also finds
+// every split the bins would. Parallel as fork-join tasks over subtrees, and near the root
+// also over the primitives of a node while binning (per-chunk bins, merged: min, max and
+// integer sums are exact in any order, so the tree is the same for any thread count).
 #include "builders/binned_sah.hpp"
 
 #include <algorithm>
@@ -20,11 +24,23 @@ namespace hitscan {
 
 namespace {
 
+// Below these sizes a task or a split of the binning costs more than it gains.
+constexpr std::size_t parallel_subtree_threshold = 4096;
+constexpr std::size_t parallel_binning_threshold = 1 << 15;
+constexpr std::size_t binning_chunk = 1 << 13;
+
+// The per-axis orders of the small node being split, from its sweep to its partition (the
+// same thread does both, with no other node in between).
+std::vector<std::uint32_t>& sweep_order() {
+  thread_local std::vector<std::uint32_t> order;
+  return order;
+}
+
 class BinnedSahBuilder {
  public:
-  BinnedSahBuilder(std::span<PrimRef> refs, const BinnedSahConfig& config, ThreadPool& pool,
+  BinnedSahBuilder(std::span<PrimRef> refs, const BinnedSahConfig& config, TaskGroup& tasks,
                    NodeArena& arena)
-      : refs_(refs), config_(config), pool_(pool), arena_(arena) {}
+      : refs_(refs), config_(config), tasks_(tasks), arena_(arena) {}
 
   void build(std::uint32_t node, std::size_t begin, std::size_t end, std::size_t depth,
              const Aabb& box, const Aabb& centroids) {
@@ -35,14 +51,20 @@ class BinnedSahBuilder {
 
     // Near the kernels' stack limit, fall back to median splits, which bound the depth.
     const bool guard_depth = depth + median_depth(n) >= bvh2_max_depth;
-    const ObjectSplit split = guard_depth ? ObjectSplit{} : find_split(begin, end, box, centroids);
+    const bool sweep = n <= config_.sweep_threshold;
+    const ObjectSplit split = guard_depth ? ObjectSplit{}
+                              : sweep     ? find_sweep_split(begin, end, box, centroids)
+                                          : find_split(begin, end, box, centroids);
     if (n <= config_.max_leaf_size && !(split.cost < config_.costs.leaf(n)))
       return make_leaf(out, begin, n);
 
     std::size_t mid;
     int axis = split.axis;
     Aabb left_box, left_centroids, right_box, right_centroids;
-    if (split.axis >= 0) {
+    if (split.axis >= 0 && sweep) {
+      mid = partition_sorted(begin, end, split, left_box, left_centroids, right_box,
+                             right_centroids);
+    } else if (split.axis >= 0) {
       mid = partition_object_split(refs_, begin, end, split, centroids, config_.bin_count,
                                    left_box, left_centroids, right_box, right_centroids);
     } else {  // identical centroids or depth guard: split the count in half
@@ -57,12 +79,10 @@ class BinnedSahBuilder {
     out.count = 0;
     out.axis = static_cast<std::uint8_t>(axis);
 
-    constexpr std::size_t parallel_threshold = 4096;
-    if (n >= parallel_threshold && config_.threads != 1) {
-      std::vector<std::function<void()>> halves{
-          [&, left, begin, mid, depth] { build(left, begin, mid, depth + 1, left_box, left_centroids); },
-          [&, left, mid, end, depth] { build(left + 1, mid, end, depth + 1, right_box, right_centroids); }};
-      pool_.run_all(halves, config_.threads);
+    if (n >= parallel_subtree_threshold && tasks_.threads() > 1) {
+      tasks_.fork_join(
+          [&] { build(left, begin, mid, depth + 1, left_box, left_centroids); },
+          [&] { build(left + 1, mid, end, depth + 1, right_box, right_centroids); });
     } else {
       build(left, begin, mid, depth + 1, left_box, left_centroids);
       build(left + 1, mid, end, depth + 1, right_box, right_centroids);
@@ -75,27 +95,24 @@ class BinnedSahBuilder {
     out.count = static_cast<std::uint32_t>(n);
   }
 
-  // The SAH cost of the best binned split (infinite when none).
+  // The best binned split, its cost made a full SAH cost (infinite when none).
   ObjectSplit find_split(std::size_t begin, std::size_t end, const Aabb& box,
                          const Aabb& centroids) const {
     const std::uint32_t k = config_.bin_count;
     thread_local std::vector<Bin> bins;
     bins.assign(3 * k, Bin{});
-    constexpr std::size_t parallel_threshold = 1 << 16;
-    if (end - begin >= parallel_threshold && config_.threads != 1) {
+    if (end - begin >= parallel_binning_threshold && tasks_.threads() > 1) {
       // Horizontal parallelism near the root: each chunk bins into its own copy, then merge.
-      const std::size_t chunk = parallel_threshold / 4;
-      const std::size_t chunks = (end - begin + chunk - 1) / chunk;
-      std::vector<std::vector<Bin>> partial(chunks, std::vector<Bin>(3 * k));
-      pool_.parallel_for(chunks, 1, config_.threads, [&](std::size_t c0, std::size_t c1) {
-        for (std::size_t c = c0; c < c1; ++c)
-          bin_refs(refs_, begin + c * chunk, std::min(end, begin + (c + 1) * chunk), centroids,
-                   k, partial[c].data());
+      const std::size_t chunks = (end - begin + binning_chunk - 1) / binning_chunk;
+      std::vector<Bin> partial(chunks * 3 * k);
+      tasks_.parallel_for(end - begin, binning_chunk, [&](std::size_t b, std::size_t e) {
+        bin_refs(refs_, begin + b, begin + e, centroids, k, &partial[b / binning_chunk * 3 * k]);
       });
-      for (const auto& p : partial)
+      for (std::size_t c = 0; c < chunks; ++c)
         for (std::size_t i = 0; i < bins.size(); ++i) {
-          bins[i].box.extend(p[i].box);
-          bins[i].count += p[i].count;
+          const Bin& p = partial[c * 3 * k + i];
+          bins[i].box.extend(p.box);
+          bins[i].count += p.count;
         }
     } else {
       bin_refs(refs_, begin, end, centroids, k, bins.data());
@@ -105,9 +122,68 @@ class BinnedSahBuilder {
     return best;
   }
 
+  // The exact SAH split of a small node: its refs sorted by centroid on each axis (stable
+  // insertion sort, ties in their current order), every split between neighbours evaluated.
+  // The plane of the result is the number of refs on the left in that axis' order.
+  ObjectSplit find_sweep_split(std::size_t begin, std::size_t end, const Aabb& box,
+                               const Aabb& centroids) {
+    const auto n = static_cast<std::uint32_t>(end - begin);
+    std::vector<std::uint32_t>& order = sweep_order();
+    thread_local std::vector<Box4> boxes;
+    thread_local std::vector<Float4> keys;
+    thread_local std::vector<float> right_area;
+    order.resize(3 * std::size_t(n));
+    boxes.resize(n), keys.resize(n), right_area.resize(n);
+    // The node's boxes and centroids side by side, so the sorts read no PrimRef.
+    for (std::uint32_t i = 0; i < n; ++i) {
+      const PrimRef& r = refs_[begin + i];
+      boxes[i].lo = ref_lo(r), boxes[i].hi = ref_hi(r), keys[i] = ref_centroid(r);
+    }
+    ObjectSplit best;
+    for (int axis = 0; axis < 3; ++axis) {
+      if (!(centroids.hi[axis] > centroids.lo[axis])) continue;
+      std::uint32_t* o = order.data() + std::size_t(axis) * n;
+      for (std::uint32_t i = 0; i < n; ++i) {
+        const float c = keys[i][axis];
+        std::uint32_t j = i;
+        for (; j > 0 && keys[o[j - 1]][axis] > c; --j) o[j] = o[j - 1];
+        o[j] = i;
+      }
+      Box4 acc = boxes[o[n - 1]];
+      for (std::uint32_t j = n - 1; j >= 1; --j) {
+        acc.extend(boxes[o[j]]);
+        right_area[j] = filled_half_area(acc);
+      }
+      acc = boxes[o[0]];
+      for (std::uint32_t j = 1; j < n; ++j) {
+        acc.extend(boxes[o[j - 1]]);
+        const float weight = SahCosts::split_weight(filled_half_area(acc), j, right_area[j], n - j);
+        if (weight < best.cost) best = {axis, j, weight};
+      }
+    }
+    if (best.axis >= 0) best.cost = config_.costs.split(box.half_area(), best.cost);
+    return best;
+  }
+
+  // Puts the refs of a sweep split in the order of its axis; the first split.plane go left.
+  std::size_t partition_sorted(std::size_t begin, std::size_t end, const ObjectSplit& split,
+                               Aabb& left_box, Aabb& left_centroids, Aabb& right_box,
+                               Aabb& right_centroids) {
+    const std::size_t n = end - begin;
+    thread_local std::vector<PrimRef> sorted;
+    sorted.resize(n);
+    const std::uint32_t* o = sweep_order().data() + std::size_t(split.axis) * n;
+    for (std::size_t i = 0; i < n; ++i) sorted[i] = refs_[begin + o[i]];
+    std::copy(sorted.begin(), sorted.end(), refs_.begin() + std::ptrdiff_t(begin));
+    const std::size_t mid = begin + split.plane;
+    ref_bounds(refs_, begin, mid, left_box, left_centroids);
+    ref_bounds(refs_, mid, end, right_box, right_centroids);
+    return mid;
+  }
+
   std::span<PrimRef> refs_;
   const BinnedSahConfig& config_;
-  ThreadPool& pool_;
+  TaskGroup& tasks_;
   NodeArena& arena_;
 };
 
@@ -116,10 +192,13 @@ class BinnedSahBuilder {
 Bvh2 build_binned_sah(std::span<PrimRef> refs, const BinnedSahConfig& config, ThreadPool& pool) {
   if (refs.empty()) return {};
   NodeArena arena(refs.size());
-  BinnedSahBuilder builder(refs, config, pool, arena);
-  Aabb box, centroids;
-  ref_bounds(refs, 0, refs.size(), box, centroids);
-  builder.build(0, 0, refs.size(), 1, box, centroids);
+  {
+    TaskGroup tasks(pool, refs.size() >= parallel_subtree_threshold ? config.threads : 1);
+    BinnedSahBuilder builder(refs, config, tasks, arena);
+    Aabb box, centroids;
+    ref_bounds(refs, 0, refs.size(), box, centroids);
+    builder.build(0, 0, refs.size(), 1, box, centroids);
+  }
   return to_depth_first(arena, refs);
 }
 

@@ -21,6 +21,12 @@ struct BinnedSahConfig {
   SahCosts costs;
   /// Threads for the build (0 = all).
   unsigned threads = 0;
+  /// Nodes of this many primitives or fewer take the exact SAH sweep over their sorted
+  /// centroids instead of the bins (0 = bins everywhere): there, clearing and sweeping
+  /// 3 * bin_count bins costs more than sorting a few centroids, and the sweep evaluates
+  /// every split the bins could. 6 took the fewest instructions on Sibenik (callgrind: 209M
+  /// per build against 224M for 0 and 222M for 16).
+  std::uint32_t sweep_threshold = 6;
 };
 
 /// Reorders refs; the leaves of the returned tree index the new order.

@@ -64,6 +64,13 @@ HITSCAN_INLINE void extend(Box4& b, const PrimRef& r) {
   b.lo = min4(b.lo, ref_lo(r)), b.hi = max4(b.hi, ref_hi(r));
 }
 
+/// Half the surface area of a box known to hold something (a used bin, a run of refs): the
+/// arithmetic of Aabb::half_area without its emptiness test and the copy into an Aabb.
+HITSCAN_INLINE float filled_half_area(const Box4& b) {
+  const Float4 e = b.hi - b.lo;
+  return e[0] * e[1] + e[1] * e[2] + e[2] * e[0];
+}
+
 /// The box and centroid box of refs [begin, end).
 inline void ref_bounds(std::span<const PrimRef> refs, std::size_t begin, std::size_t end,
                        Aabb& box_out, Aabb& centroids_out) {
@@ -75,16 +82,48 @@ inline void ref_bounds(std::span<const PrimRef> refs, std::size_t begin, std::si
   box_out = box.aabb(), centroids_out = centroids.aabb();
 }
 
+using Int4 = std::int32_t __attribute__((vector_size(16)));
+
+/// The three mappings of a node in lanes 0-2: the bin of every axis in one pass of 4-wide
+/// arithmetic, the same operations as BinMapping::bin lane by lane (sub, mul, clamp that
+/// sends NaN to 0, truncate), so binning and partitioning always agree.
+struct BinMapping3 {
+  Float4 lo, scale, last;
+  BinMapping3(const Aabb& centroids, std::uint32_t bins) {
+    const BinMapping m[3] = {{centroids, 0, bins}, {centroids, 1, bins}, {centroids, 2, bins}};
+    lo = Float4{m[0].lo, m[1].lo, m[2].lo, 0.0f};
+    scale = Float4{m[0].scale, m[1].scale, m[2].scale, 0.0f};
+    const float l = static_cast<float>(bins - 1);
+    last = Float4{l, l, l, l};
+  }
+  HITSCAN_INLINE Int4 bins(Float4 c) const {
+    Float4 x = (c - lo) * scale;
+    x = x > Float4{} ? x : Float4{};  // NaN fails the comparison too
+    x = x >= last ? last : x;
+    return __builtin_convertvector(x, Int4);
+  }
+};
+
+// A ref's centroid in lanes 0-2 (lane 3 is its id's bits, which the mapping ignores).
+HITSCAN_INLINE Float4 ref_centroid(const PrimRef& r) {
+  Float4 v;
+  std::memcpy(&v, reinterpret_cast<const char*>(&r) + offsetof(PrimRef, centroid), sizeof v);
+  return v;
+}
+
 /// Adds refs [begin, end) to the 3 * k bins (axis-major).
 inline void bin_refs(std::span<const PrimRef> refs, std::size_t begin, std::size_t end,
                      const Aabb& centroids, std::uint32_t k, Bin* bins) {
-  const BinMapping maps[3] = {{centroids, 0, k}, {centroids, 1, k}, {centroids, 2, k}};
+  const BinMapping3 map(centroids, k);
+  Bin* y_bins = bins + k;
+  Bin* z_bins = bins + 2 * k;
   for (std::size_t i = begin; i < end; ++i) {
     const PrimRef& r = refs[i];
     const Float4 lo = ref_lo(r), hi = ref_hi(r);
-    Bin& x = bins[maps[0].bin(r.centroid.x)];
-    Bin& y = bins[k + maps[1].bin(r.centroid.y)];
-    Bin& z = bins[2 * k + maps[2].bin(r.centroid.z)];
+    const Int4 b = map.bins(ref_centroid(r));
+    Bin& x = bins[b[0]];
+    Bin& y = y_bins[b[1]];
+    Bin& z = z_bins[b[2]];
     x.box.lo = min4(x.box.lo, lo), x.box.hi = max4(x.box.hi, hi), ++x.count;
     y.box.lo = min4(y.box.lo, lo), y.box.hi = max4(y.box.hi, hi), ++y.count;
     z.box.lo = min4(z.box.lo, lo), z.box.hi = max4(z.box.hi, hi), ++z.count;
@@ -116,7 +155,7 @@ inline ObjectSplit best_object_split(const Bin* bins, std::uint32_t k, const Aab
     for (std::uint32_t j = m - 1; j >= 1; --j) {
       acc.extend(b[used[j]].box);
       count += b[used[j]].count;
-      right_area[j] = acc.half_area();
+      right_area[j] = filled_half_area(acc);
       right_count[j] = count;
     }
     // Prefix sweep, evaluating each split.
@@ -126,7 +165,7 @@ inline ObjectSplit best_object_split(const Bin* bins, std::uint32_t k, const Aab
       acc.extend(b[used[j - 1]].box);
       count += b[used[j - 1]].count;
       const float weight =
-          SahCosts::split_weight(acc.half_area(), count, right_area[j], right_count[j]);
+          SahCosts::split_weight(filled_half_area(acc), count, right_area[j], right_count[j]);
       if (weight < best.cost) best = {axis, used[j - 1] + 1, weight};
     }
   }

@@ -415,6 +415,38 @@ TEST(SahBuilders, BinnedWithABinPerCentroidEqualsSweep) {
   }
 }
 
+// Nodes of up to sweep_threshold primitives take the exact sweep: with a threshold covering
+// the whole lattice, even 2 bins give the sweep builder's tree (same cost, same shape), while
+// the bins alone (threshold 0) give other trees. Bins as coarse as 2 make a wrong sweep show.
+TEST(SahBuilders, SmallNodeSweepIsExact) {
+  int bins_differ = 0;
+  for (std::size_t n : {5u, 12u, 16u, 31u}) {
+    const Mesh mesh = permuted_lattice(n, 90 + n).mesh();
+    const auto boxes = triangle_boxes(mesh);
+    for (auto [lo, hi] : {std::pair{1u, 1u}, {1u, 4u}}) {
+      SCOPED_TRACE("n " + std::to_string(n) + " leaves " + std::to_string(lo) + ".." +
+                   std::to_string(hi));
+      const Bvh2 sweep = build_sweep_tree(boxes, {lo, hi, 16, 1});
+      BinnedSahConfig config{2, lo, hi, {}, 1};
+      config.sweep_threshold = std::uint32_t(n);
+      std::vector<PrimRef> refs = make_prim_refs(boxes);
+      const Bvh2 swept = build_binned_sah(refs, config, ThreadPool::global());
+      config.sweep_threshold = 0;
+      refs = make_prim_refs(boxes);
+      const Bvh2 binned = build_binned_sah(refs, config, ThreadPool::global());
+      ASSERT_EQ(swept.validate(n, boxes), "");
+      ASSERT_EQ(binned.validate(n, boxes), "");
+      expect_sah_well_formed(swept, {lo, hi, 2, 1}, n);
+      const double a = sah_cost(sweep, {}), b = sah_cost(swept, {}), c = sah_cost(binned, {});
+      EXPECT_NEAR(b / a, 1.0, 1e-5) << "sweep " << a << " swept binned " << b;
+      EXPECT_EQ(sweep.nodes.size(), swept.nodes.size());
+      EXPECT_EQ(tree_shape(sweep).leaf_size_histogram, tree_shape(swept).leaf_size_histogram);
+      bins_differ += std::fabs(c / b - 1.0) > 1e-4;
+    }
+  }
+  EXPECT_GT(bins_differ, 0) << "the threshold must change the path taken";
+}
+
 // On the shared scenes (real meshes): the full sweep finds a lower SAH cost than the median
 // split, and 16 bins come within 5% of the full sweep. Also valid, bounded and identical for
 // any thread count on real data.

@@ -166,7 +166,11 @@ TEST(SpatialSplit, BudgetOfOneIsTheBinnedTree) {
     SCOPED_TRACE(c.scene.name);
     const Mesh mesh = c.scene.mesh();
     std::vector<PrimRef> refs = make_prim_refs(triangle_boxes(mesh));
-    const Bvh2 binned = build_binned_sah(refs, {16, 1, 4, {}, 1}, ThreadPool::global());
+    // The spatial-split builder bins every node: compare with binned SAH without its sweep
+    // of small nodes.
+    BinnedSahConfig config{16, 1, 4, {}, 1};
+    config.sweep_threshold = 0;
+    const Bvh2 binned = build_binned_sah(refs, config, ThreadPool::global());
     EXPECT_TRUE(same_tree(build_sbvh(mesh, config_with(0.0f, 1.0f, 4, 1)), binned));
   }
 }
