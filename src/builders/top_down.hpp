@@ -33,6 +33,8 @@ class NodeArena {
   /// A binary tree over n >= 1 primitives has at most 2n - 1 nodes.
   explicit NodeArena(std::size_t prim_count) : nodes_(2 * prim_count - 1) {}
   std::uint32_t allocate_pair() { return next_.fetch_add(2); }
+  /// Nodes allocated so far (the root included).
+  std::uint32_t size() const { return next_.load(); }
   BuildNode& operator[](std::uint32_t i) { return nodes_[i]; }
   const std::vector<BuildNode>& nodes() const { return nodes_; }
 
@@ -46,6 +48,8 @@ class NodeArena {
 /// between its ranges (spatial splits reserve room for the references they add).
 inline Bvh2 to_depth_first(const NodeArena& arena, std::span<const PrimRef> refs) {
   Bvh2 bvh;
+  bvh.nodes.reserve(arena.size());
+  bvh.prim_ids.reserve(refs.size());
   const auto& in = arena.nodes();
   // (arena index, output index of the parent whose right child this is, or none)
   constexpr std::uint32_t none = ~0u;

@@ -105,6 +105,9 @@ struct Bvh2BuilderEntry {
   Bvh2Builder build;
 };
 
+/// Builds the named binary BVH from refs (which it may reorder), or from the mesh's refs.
+Bvh2 build_bvh2(const std::string& name, const Mesh& mesh, std::vector<PrimRef>& refs,
+                const BuildOptions& options, ThreadPool& pool);
 Bvh2 build_bvh2(const std::string& name, const Mesh& mesh, const BuildOptions& options,
                 ThreadPool& pool);
 
@@ -134,23 +137,29 @@ constexpr Bvh2BuilderEntry bvh2_builders[] = {
      }},
     {optimized_name,
      "binary BVH improved by insertion-based optimisation (Bittner et al. 2013)",
-     [](const Mesh& mesh, std::vector<PrimRef>&, const BuildOptions& o, ThreadPool& pool) {
+     [](const Mesh& mesh, std::vector<PrimRef>& refs, const BuildOptions& o, ThreadPool& pool) {
        ReinsertionConfig config;
        config.max_iterations = o.optimize_iterations;
        config.time_budget_seconds = o.optimize_seconds;
        config.costs = sah_costs(o);
        config.threads = o.threads;
-       return optimize_reinsertion(build_bvh2(o.optimize_from, mesh, o, pool), config, pool);
+       return optimize_reinsertion(build_bvh2(o.optimize_from, mesh, refs, o, pool), config,
+                                   pool);
      }},
 };
 
-Bvh2 build_bvh2(const std::string& name, const Mesh& mesh, const BuildOptions& options,
-                ThreadPool& pool) {
-  std::vector<PrimRef> refs = make_prim_refs(triangle_boxes(mesh));
+Bvh2 build_bvh2(const std::string& name, const Mesh& mesh, std::vector<PrimRef>& refs,
+                const BuildOptions& options, ThreadPool& pool) {
   for (const auto& b : bvh2_builders)
     if (name == b.name) return b.build(mesh, refs, options, pool);
   HITSCAN_ASSERT(false);  // validate_build_options checked the name
   return {};
+}
+
+Bvh2 build_bvh2(const std::string& name, const Mesh& mesh, const BuildOptions& options,
+                ThreadPool& pool) {
+  std::vector<PrimRef> refs = make_prim_refs(mesh);
+  return build_bvh2(name, mesh, refs, options, pool);
 }
 
 /// bvh4/bvh8: a binary BVH collapsed to width N, traversed by the kernels of one instruction
