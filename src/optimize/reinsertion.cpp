@@ -16,14 +16,14 @@ constexpr std::uint32_t none = ~0u;
 constexpr double infinity = std::numeric_limits<double>::infinity();
 
 // In double, as metrics/tree_quality does: a float half-area overflows for huge extents.
-double half_area(const Aabb& b) {
+HITSCAN_INLINE double half_area(const Aabb& b) {
   if (b.empty()) return 0.0;
   const double x = double(b.hi.x) - b.lo.x, y = double(b.hi.y) - b.lo.y,
                z = double(b.hi.z) - b.lo.z;
   return x * y + y * z + z * x;
 }
 
-Aabb merge(const Aabb& a, const Aabb& b) {
+HITSCAN_INLINE Aabb merge(const Aabb& a, const Aabb& b) {
   Aabb r = a;
   r.extend(b);
   return r;
@@ -130,8 +130,9 @@ class Optimizer {
   // One batch: the most inefficient inner nodes not yet taken in this round, each removed
   // with its parent and its two children reinserted. Without rounds the same locally optimal
   // nodes would top the ranking batch after batch; a round ends when too few are left.
+  // Returns the change of the inner nodes' area sum (<= 0: every kept move lowers it).
   template <typename OutOfTime>
-  void batch(float fraction, ThreadPool& pool, unsigned threads, OutOfTime&& out_of_time) {
+  double batch(float fraction, ThreadPool& pool, unsigned threads, OutOfTime&& out_of_time) {
     std::vector<Node>& nodes = tree_.nodes;
     measure_.resize(nodes.size());
     pool.parallel_for(nodes.size(), 4096, threads, [&](std::size_t begin, std::size_t end) {
@@ -161,27 +162,30 @@ class Optimizer {
       candidates_.clear();
       for (std::size_t i = 0; i < nodes.size(); ++i)
         if (measure_[i] >= 0 && taken_[i] != round_)
-          candidates_.push_back(static_cast<std::uint32_t>(i));
+          candidates_.push_back({measure_[i], static_cast<std::uint32_t>(i)});
       if (candidates_.size() >= k) break;
       ++round_;
     }
     k = std::min(k, candidates_.size());  // fewer only with NaN boxes
-    if (k == 0) return;
+    if (k == 0) return 0.0;
     // A strict total order (measure, then index), so the selection is the same on every run.
-    const auto worse_first = [&](std::uint32_t a, std::uint32_t b) {
-      return measure_[a] != measure_[b] ? measure_[a] > measure_[b] : a < b;
+    // The measure travels with the index: the selection compares without a lookup.
+    const auto worse_first = [](const Candidate& a, const Candidate& b) {
+      return a.measure != b.measure ? a.measure > b.measure : a.node < b.node;
     };
     std::nth_element(candidates_.begin(), candidates_.begin() + std::ptrdiff_t(k - 1),
                      candidates_.end(), worse_first);
     std::sort(candidates_.begin(), candidates_.begin() + std::ptrdiff_t(k), worse_first);
+    double delta = 0;
     for (std::size_t j = 0; j < k; ++j) {
       if ((j & 63) == 63 && out_of_time()) break;
-      const std::uint32_t n = candidates_[j];
+      const std::uint32_t n = candidates_[j].node;
       taken_[n] = round_;
       // Earlier moves of this batch may have made it the root; any other inner node still
       // has a parent and can move.
-      if (nodes[n].parent != none) reinsert_children(n);
+      if (nodes[n].parent != none) delta += reinsert_children(n);
     }
+    return delta;
   }
 
  private:
@@ -319,8 +323,9 @@ class Optimizer {
   // Removes n and its parent, reinserts n's children (the larger first, as it constrains the
   // smaller one's position more than the reverse) with n and the parent as the new inner
   // nodes. Undone unless the area sum drops, so the cost never rises; also undone past the
-  // depth limit (possible only when no position within it was found).
-  void reinsert_children(std::uint32_t n) {
+  // depth limit (possible only when no position within it was found). Returns the change of
+  // the inner nodes' area sum (0 when undone).
+  double reinsert_children(std::uint32_t n) {
     std::vector<Node>& nodes = tree_.nodes;
     const Node saved_n = nodes[n];
     const std::uint32_t p = nodes[n].parent;
@@ -336,7 +341,7 @@ class Optimizer {
     if (nodes[b].area > nodes[a].area) std::swap(a, b);
     delta += insert(a, n);
     delta += insert(b, p);
-    if (delta < -noise && depth() <= depth_limit_) return;
+    if (delta < -noise && depth() <= depth_limit_) return delta;
     // Back to where it was: the cuts in reverse order restore the tree without n and p.
     double ignored = 0;
     cut(b, ignored);
@@ -355,6 +360,7 @@ class Optimizer {
     if (g == none) tree_.root = p;
     else replace_child(g, sibling, p);
     refit(n);
+    return 0.0;
   }
 
   Tree tree_;
@@ -362,7 +368,11 @@ class Optimizer {
   std::size_t depth_limit_;
   Queue queue_;
   std::vector<double> measure_;
-  std::vector<std::uint32_t> candidates_;
+  struct Candidate {
+    double measure;
+    std::uint32_t node;
+  };
+  std::vector<Candidate> candidates_;
   std::vector<std::uint32_t> taken_;  // round in which each node was last taken
   std::uint32_t round_ = 1;
 };
@@ -402,37 +412,37 @@ Bvh2 optimize_reinsertion(const Bvh2& bvh, const ReinsertionConfig& config, Thre
   const std::size_t limit = std::max(bvh2_max_depth, bvh.depth());
   Optimizer opt(from_bvh2(bvh), config.costs, limit);
   const double before = opt.sah();
-  double best_sah = before;
-  Tree best = opt.tree();
-  bool improved = false;
   const auto out_of_time = [&] {
     return config.time_budget_seconds > 0 && elapsed() >= config.time_budget_seconds;
   };
 
   // A batch takes other nodes than the last one did, so one poor batch does not mean the
   // tree has converged: stop after `patience` batches in a row below the gain threshold.
+  // Every kept move lowers the area sum, so the tree only gets better: its cost is followed
+  // through the moves' area changes (the root's box never changes) instead of a pass over
+  // the tree per batch, and the exact cost is taken once at the end.
   constexpr int patience = 3;
   int poor_batches = 0;
   std::uint32_t iterations = 0;
+  const double cost_per_area = double(config.costs.node) / opt.tree().nodes[opt.tree().root].area;
+  double sah = before;
   while (!(config.max_iterations && iterations >= config.max_iterations) && !out_of_time()) {
-    opt.batch(config.batch_fraction, pool, config.threads, out_of_time);
+    const double gain = -opt.batch(config.batch_fraction, pool, config.threads, out_of_time) *
+                        cost_per_area / sah;
+    sah *= 1 - gain;
     ++iterations;
-    if (opt.depth() > limit) break;
-    const double s = opt.sah();
-    // The margin keeps a gain lost in summation order (the metric sums in another order)
-    // from ever reporting a worse tree as better.
-    const bool better = s < best_sah * (1 - 1e-9);
-    const double gain = better ? (best_sah - s) / best_sah : 0.0;
-    if (better) {
-      best_sah = s;
-      best = opt.tree();
-      improved = true;
-    }
+    // Gains below 1e-9 are rounding, not progress (with min_relative_gain = 0 too).
+    const bool better = gain > 1e-9;
     poor_batches = better && gain >= config.min_relative_gain ? 0 : poor_batches + 1;
     if (poor_batches == patience) break;
   }
-  finish(iterations, before, best_sah);
-  return improved ? to_bvh2(best, bvh) : bvh;
+  HITSCAN_ASSERT(opt.depth() <= limit);
+  // The margin keeps a gain lost in summation order (the metric sums in another order) from
+  // ever reporting a worse tree as better.
+  const double after = opt.sah();
+  const bool improved = after < before * (1 - 1e-9);
+  finish(iterations, before, improved ? after : before);
+  return improved ? to_bvh2(opt.tree(), bvh) : bvh;
 }
 
 }  // namespace hitscan
