@@ -17,6 +17,17 @@ add_test(NAME bench_trace_smoke_json
          COMMAND hitscan_bench_trace --soup 500 --rays 500 --runs 1 --threads 1 --json)
 set_tests_properties(bench_trace_smoke bench_trace_smoke_json PROPERTIES LABELS bench TIMEOUT 120)
 
+# Build time per phase of the default structure (bench/build_vs_embree.sh puts it next to
+# Embree 3's build). Smoke test on a small soup: timings printed, never asserted.
+add_executable(hitscan_bench_build bench_build.cpp ${PROJECT_SOURCE_DIR}/tests/cpp/scenes.cpp)
+target_include_directories(hitscan_bench_build PRIVATE ${PROJECT_SOURCE_DIR}/src
+                                                       ${PROJECT_SOURCE_DIR}/tests/cpp)
+target_compile_definitions(hitscan_bench_build PRIVATE
+                           HITSCAN_SHARED_SCENES_DIR="${HITSCAN_SHARED_SCENES}")
+target_link_libraries(hitscan_bench_build PRIVATE hitscan::hitscan hitscan_warnings)
+add_test(NAME bench_build_smoke COMMAND hitscan_bench_build --soup 20000 --runs 1 --threads 1,2)
+set_tests_properties(bench_build_smoke PROPERTIES LABELS bench TIMEOUT 120)
+
 # Embree 3 peer for `hitscan bench --compare embree` (python/hitscan/bench.py runs it): built
 # only where Embree 3 is installed (Debian: libembree-dev, which tools/setup.sh installs).
 # It links Embree and the standard library only, not hitscan.
