@@ -35,7 +35,7 @@ trap 'rm -rf "$tmp"' EXIT
 
 # median and spread (max/min - 1) of the numbers on stdin
 stats() { sort -g | awk '{v[NR]=$1} END {m = NR % 2 ? v[(NR+1)/2] : (v[NR/2]+v[NR/2+1])/2;
-  printf "%.4f %.0f", m, (v[NR]/v[1]-1)*100}'; }
+  printf "%.4f %.0f\n", m, (v[NR]/v[1]-1)*100}'; }
 json_field() { python3 -c "import json,sys; d=json.loads(sys.stdin.readline()); print($1)"; }
 
 printf '%-16s %8s %7s %7s %10s %10s %7s %8s %8s' scene triangles threads rounds "ours s" \
