@@ -76,10 +76,17 @@ struct BuildOptions {
     o.collapse_from = "bvh2.binned";
     return o;
   }
-  /// The default: bvh8 collapsed from a binned SAH tree (16 bins) improved by reinsertion.
+  /// The default: bvh8 collapsed from a binned SAH tree (16 bins) improved by reinsertion
+  /// until converged: 1.4-3.2x Embree 3 MEDIUM's build time at 1 thread (bunny to Crytek
+  /// Sponza), half of it the reinsertion (docs/results/build_speed.txt,
+  /// bench/build_vs_embree.sh).
   static BuildOptions balanced() { return BuildOptions{}; }
-  /// Best tree, slowest build (about 4x balanced): bvh8 collapsed from an SBVH improved by
-  /// reinsertion, the lowest SAH cost, EPO and work per ray on every scene measured.
+  /// Best tree, slowest build: bvh8 collapsed from an SBVH improved by reinsertion, the
+  /// lowest SAH cost and EPO on every scene measured. Build cost against balanced(): 5.6x /
+  /// 4.1x / 10x the time on Sibenik / Crytek Sponza / bunny; trace gain: a bvh8 SAH 6% / 9% /
+  /// 1% lower, yet rays/s -2..+5% / -13..-1% / +2..+3% of balanced's over the ray kinds
+  /// (docs/results/better_trees_*.txt, `hitscan bench`); instructions of both presets in
+  /// docs/results/build_speed.txt (bench/preset_cost.sh).
   static BuildOptions best() {
     BuildOptions o;
     o.optimize_from = "bvh2.sbvh";
