@@ -85,8 +85,9 @@ struct BuildOptions {
   /// lowest SAH cost and EPO on every scene measured. Build cost against balanced(): 5.6x /
   /// 4.1x / 10x the time on Sibenik / Crytek Sponza / bunny; trace gain: a bvh8 SAH 6% / 9% /
   /// 1% lower, yet rays/s -2..+5% / -13..-1% / +2..+3% of balanced's over the ray kinds
-  /// (docs/results/better_trees_*.txt, `hitscan bench`); instructions of both presets in
-  /// docs/results/build_speed.txt (bench/preset_cost.sh).
+  /// (docs/results/better_trees_*.txt, `hitscan bench`). In instructions (callgrind, bunny):
+  /// 26x balanced's build for 1% fewer per ray (docs/results/build_speed.txt,
+  /// bench/preset_cost.sh).
   static BuildOptions best() {
     BuildOptions o;
     o.optimize_from = "bvh2.sbvh";
