@@ -77,17 +77,12 @@ struct BuildOptions {
     return o;
   }
   /// The default: bvh8 collapsed from a binned SAH tree (16 bins) improved by reinsertion
-  /// until converged: 1.4-3.2x Embree 3 MEDIUM's build time at 1 thread (bunny to Crytek
-  /// Sponza), half of it the reinsertion (docs/results/build_speed.txt,
-  /// bench/build_vs_embree.sh).
+  /// until converged. Its build time against Embree 3's: docs/results/build_speed.txt.
   static BuildOptions balanced() { return BuildOptions{}; }
   /// Best tree, slowest build: bvh8 collapsed from an SBVH improved by reinsertion, the
-  /// lowest SAH cost and EPO on every scene measured. Build cost against balanced(): 5.6x /
-  /// 4.1x / 10x the time on Sibenik / Crytek Sponza / bunny; trace gain: a bvh8 SAH 6% / 9% /
-  /// 1% lower, yet rays/s -2..+5% / -13..-1% / +2..+3% of balanced's over the ray kinds
-  /// (docs/results/better_trees_*.txt, `hitscan bench`). In instructions (callgrind, bunny):
-  /// 26x balanced's build for 1% fewer per ray (docs/results/build_speed.txt,
-  /// bench/preset_cost.sh).
+  /// lowest SAH cost and EPO on every scene measured, for several times the default's build
+  /// time and a trace gain within the noise on most ray kinds (its build cost next to its
+  /// gain: docs/results/build_speed.txt and better_trees_*.txt).
   static BuildOptions best() {
     BuildOptions o;
     o.optimize_from = "bvh2.sbvh";

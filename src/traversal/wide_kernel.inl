@@ -121,7 +121,7 @@ struct WideEntry {
 /// Front to back from `current`: all children's boxes are tested at once; the hit ones are
 /// sorted by entry distance, the nearest visited next and the others pushed farthest first,
 /// each with its entry distance so that it is skipped when popped behind the closest hit
-/// found meanwhile.
+/// found meanwhile. Occlusion queries (AnyHit) push the hit children unsorted.
 template <typename Policy, int KZ, int N, typename Counters>
 HITSCAN_INLINE void trace_wide_from(const BvhN<N>& bvh, const WatertightRay& wr,
                                     const WideBoxRay<N>& br, const WideTriangleRay& tr,
@@ -148,6 +148,19 @@ HITSCAN_INLINE void trace_wide_from(const BvhN<N>& bvh, const WatertightRay& wr,
         hit &= hit - 1;
         if (!hit) {  // one child: no sorting, no stack traffic
           current = {node.child[k], node.blocks[k], ts[k]};
+          continue;
+        }
+        if constexpr (Policy::stop_at_first_hit) {
+          // Any hit ends an occlusion query wherever it lies, so the order of the children
+          // hardly matters: they are pushed as found, the sort (and its mispredicted
+          // branches) costing more than the few extra nodes a nearest-first order saves.
+          for (;;) {
+            stack[top++] = Entry{node.child[k], node.blocks[k], ts[k]};
+            if (!hit) break;
+            k = __builtin_ctz(hit);
+            hit &= hit - 1;
+          }
+          current = stack[--top];
           continue;
         }
         // Pushed straight onto the stack, insertion-sorted by decreasing distance, so the

@@ -223,6 +223,7 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lan
         slot.child = node.child[k], slot.blocks = node.blocks[k], slot.mask = mask;
         std::size_t j = top++;
         key[j - base] = k_near;
+        if constexpr (Policy::stop_at_first_hit) continue;  // any order ends an occlusion query
         for (; j > base && key[j - 1 - base] < k_near; --j) {
           std::swap(stack[j], stack[j - 1]);
           std::swap(key[j - base], key[j - 1 - base]);

@@ -233,6 +233,11 @@ inline std::vector<std::string> structure_variants() {
 /// Structures that trace the rays of a batch together (dacrt): how much work a ray does, and
 /// which of two tied triangles it reports, depend on the other rays of its batch.
 inline bool traces_batches(const std::string& variant) { return variant.rfind("dacrt", 0) == 0; }
+/// Whether a structure's any-hit queries visit the children of a node in another order than
+/// its closest-hit queries: the wide BVHs push them unsorted (no nearest-first sort).
+inline bool any_hit_unsorted(const std::string& variant) {
+  return variant.rfind("bvh4", 0) == 0 || variant.rfind("bvh8", 0) == 0;
+}
 
 /// The build options of a structure_variants() name: "structure", "structure@kernel", or
 /// "structure+bvh2.source" (the binary tree a wide one collapses or bvh2.optimized improves).

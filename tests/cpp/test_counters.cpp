@@ -145,8 +145,9 @@ TEST_P(Counters, WorkObeysTheTraversalRules) {
         bad_naive += closest.counts.tris[i] != n || closest.counts.nodes[i] != 0 ||
                      closest.counts.boxes[i] != 0;
       // Any hit follows the closest-hit traversal up to its first hit, then stops. (Not so
-      // in a batch: once some rays stop, the others' cells are split differently.)
-      bad_prefix += !traces_batches(GetParam()) &&
+      // in a batch: once some rays stop, the others' cells are split differently; nor where
+      // any hit visits children unsorted.)
+      bad_prefix += !traces_batches(GetParam()) && !any_hit_unsorted(GetParam()) &&
                     (any.nodes[i] > closest.counts.nodes[i] ||
                      any.boxes[i] > closest.counts.boxes[i] || any.tris[i] > closest.counts.tris[i]);
       // A hit needs a triangle test, and for a tree the leaf holding it.

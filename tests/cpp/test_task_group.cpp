@@ -53,11 +53,15 @@ TEST(TaskGroup, ParallelForCoversTheRangeOnce) {
           ++chunks;
           EXPECT_LT(b, e);
           // Chunks start on a multiple of the grain, as the builders' per-chunk bins assume.
-          if (threads > 1) EXPECT_EQ(b % grain, 0u);
+          if (threads > 1) {
+            EXPECT_EQ(b % grain, 0u);
+          }
           for (std::size_t i = b; i < e; ++i) ++seen[i];
         });
         for (std::size_t i = 0; i < count; ++i) ASSERT_EQ(seen[i].load(), 1) << i;
-        if (threads > 1 && count > 0) EXPECT_EQ(chunks.load(), int((count + grain - 1) / grain));
+        if (threads > 1 && count > 0) {
+          EXPECT_EQ(chunks.load(), int((count + grain - 1) / grain));
+        }
       }
     }
   }
