@@ -701,3 +701,26 @@ def test_tinybvh_driver_not_built_says_why(monkeypatch, tmp_path):
     ok, why, _ = bench.tinybvh_status()
     assert not ok and "tinybvh's header is missing" in why
     assert "hitscan_tinybvh_peer not built" in why
+
+
+def test_headline_table_from_bench_json(tmp_path):
+    """tools/headline_table.py (the README's speed table) prints, per thread count, the default
+    structure's MRays/s, the fastest peer's and their ratio, and each kind's ray shares."""
+    result = bench.run_bench(hitscan.load("bunny"), structures=["bvh8", "bvh2.median"],
+                             kinds=("primary", "random"), repeat=1, threads=(1,),
+                             size=(32, 24), name="bunny")
+    fastest = {"1": {"primary": {"peer": "embree3.high.packet16", "mrays": 2.0},
+                     "random": {"peer": "tinybvh.bvh8_cpu.hq", "mrays": 4.0}}}
+    result["fastest_peer"] = fastest
+    path = tmp_path / "bunny.json"
+    path.write_text(json.dumps(result))
+    out = subprocess.run([sys.executable, str(REPO / "tools" / "headline_table.py"), str(path)],
+                         check=True, capture_output=True, text=True).stdout
+    lines = out.strip().splitlines()
+    assert lines[0] == "| scene | row | threads | primary | random |"
+    ours = next(r for r in result["results"] if r["structure"] == "bvh8")["mrays"]
+    row = next(line for line in lines if "fastest peer" in line)
+    assert f"= **{ours['primary'] / 2.0:.2f}** (Embree 3 high packet16)" in row
+    assert f"= **{ours['random'] / 4.0:.2f}** (tinybvh bvh8 cpu hq)" in row
+    shares = result["ray_shares"]["random"]
+    assert f"{shares['in_root_box']:.0%} / {shares['hit']:.0%}" in out
