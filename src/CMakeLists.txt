@@ -43,6 +43,11 @@ target_compile_options(hitscan PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-ffp-contract=o
 # them into blends and vectorizes them for SSE4 and AVX2 as well, not only with AVX-512 masks.
 set_source_files_properties(traversal/wide_scalar.cpp traversal/wide_sse4.cpp
   traversal/wide_avx2.cpp traversal/wide_avx512.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
+# The scalar kernel is only the fallback of CPUs without SSE4.2: at -O3 GCC spends minutes
+# unrolling its emulated 16-lane packet loops (the longest compile of the library, several
+# times any other); -O1 takes a fraction of that, with the same IEEE results.
+set_property(SOURCE traversal/wide_scalar.cpp APPEND PROPERTY COMPILE_OPTIONS
+  $<$<NOT:$<CONFIG:Debug>>:-O1>)
 target_link_libraries(hitscan PUBLIC Threads::Threads PRIVATE hitscan_warnings)
 # cuda.bvh2's kernels, or the stub that reports why there are none (cmake/HitscanCuda.cmake).
 if(HITSCAN_HAS_CUDA)
