@@ -247,8 +247,9 @@ def test_counters(soup, structure):
     np.testing.assert_array_equal(blocked, scene.occluded(o, d))
     np.testing.assert_array_equal(blocked, ref_blocked)
     # Any hit does a prefix of the closest-hit work; not so per ray for dacrt, where the
-    # rays that stop change how the others' cells are split: there it tests fewer triangles.
-    if structure.startswith("dacrt"):
+    # rays that stop change how the others' cells are split, nor for the wide BVHs, whose
+    # occlusion queries visit children unsorted: there it tests fewer triangles in all.
+    if structure.startswith(("dacrt", "bvh4", "bvh8")):
         assert oc.triangles_tested.sum() < c.triangles_tested.sum()
     else:
         for field in ("nodes_visited", "boxes_tested", "triangles_tested"):
