@@ -31,8 +31,14 @@ set_tests_properties(bench_build_smoke PROPERTIES LABELS bench TIMEOUT 120)
 # Embree 3 peer for `hitscan bench --compare embree` (python/hitscan/bench.py runs it): built
 # only where Embree 3 is installed (Debian: libembree-dev, which tools/setup.sh installs).
 # It links Embree and the standard library only, not hitscan.
-find_package(embree 3 QUIET)
-if(embree_FOUND)
+# Peers are third-party code timed against hitscan: sanitizer builds skip them (instrumenting
+# them checks nothing of ours and costs a build).
+if(NOT HITSCAN_SANITIZE)
+  find_package(embree 3 QUIET)
+endif()
+if(HITSCAN_SANITIZE)
+  message(STATUS "hitscan: sanitizer build; the bench peers are not built")
+elseif(embree_FOUND)
   find_package(Threads REQUIRED)
   add_executable(hitscan_embree3_peer embree3_peer.cpp)
   target_link_libraries(hitscan_embree3_peer PRIVATE embree Threads::Threads hitscan_warnings)
@@ -49,7 +55,9 @@ endif()
 # the header's own warnings out of ours.
 set(HITSCAN_TINYBVH_DIR "${PROJECT_SOURCE_DIR}/../shared/peers/tinybvh" CACHE PATH
     "folder holding tinybvh's tiny_bvh.h, for the bench peer hitscan_tinybvh_peer")
-if(EXISTS "${HITSCAN_TINYBVH_DIR}/tiny_bvh.h" AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
+if(HITSCAN_SANITIZE)
+  # (see the Embree 3 peer above)
+elseif(EXISTS "${HITSCAN_TINYBVH_DIR}/tiny_bvh.h" AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
   find_package(Threads REQUIRED)
   add_executable(hitscan_tinybvh_peer tinybvh_peer.cpp)
   target_include_directories(hitscan_tinybvh_peer SYSTEM PRIVATE "${HITSCAN_TINYBVH_DIR}")

@@ -122,7 +122,11 @@ Rays every(const Rays& rays, std::size_t k) {
 TEST(Dacrt, ExtremeSettingsAgreeWithNaive) {
   for (const Case& c : generator_cases()) {
     SCOPED_TRACE(c.scene.name);
-    expect_matches_naive(c.scene, every(c.rays, slow_build ? 8 : 1), extreme_configs());
+    // Overlapping coplanar triangles cannot be told apart by any plane, so the configs that
+    // split to single pairs recurse to the depth cap with every pair: there every 8th ray
+    // (95% of this test's time with all of them).
+    const std::size_t stride = (slow_build ? 8 : 1) * (c.scene.name == "coplanar" ? 8 : 1);
+    expect_matches_naive(c.scene, every(c.rays, stride), extreme_configs());
   }
 }
 

@@ -203,33 +203,53 @@ TEST_P(Structures, StatsNameTheStructure) {
 }
 
 // The shared benchmark scenes (real meshes with shared edges, zero-area triangles, huge
-// coordinate ranges); skipped when ../shared/scenes is absent. Fewer rays in unoptimised or
-// sanitizer builds, where naive on 262k triangles is slow.
-void check_shared_scene(const std::string& structure, const std::string& file, std::size_t rays_n) {
-  if (structure == "naive") GTEST_SKIP() << "naive is the reference itself";
+// coordinate ranges); skipped when ../shared/scenes is absent. One test per scene computes
+// naive's answers once and checks every variant against them: naive on 262k triangles is the
+// costly part. Unoptimised and sanitizer builds, where naive and the builds run some 20x
+// slower, use fewer rays and check one variant per builder and per kernel (sanitizers find
+// memory errors by the code paths taken; the release run checks every variant).
+std::vector<std::string> shared_scene_variants() {
+  std::vector<std::string> out;
+  for (const std::string& v : structure_variants()) {
+    if (v == "naive") continue;  // the reference itself
+    const bool same_builder_other_width = v.rfind("bvh4", 0) == 0 && v != "bvh4";
+    const bool collapsed_from_other = v.find('+') != std::string::npos && v != "bvh8+bvh2.sbvh";
+    if (slow_build && (same_builder_other_width || collapsed_from_other)) continue;
+    out.push_back(v);
+  }
+  return out;
+}
+
+void check_shared_scene(const std::string& file, std::size_t rays_n) {
   const auto path = shared_scene_path(file);
   if (!path) GTEST_SKIP() << file << " not present in " << HITSCAN_SHARED_SCENES_DIR;
-  rays_n = slow_build ? rays_n / 6 : rays_n;
+  rays_n = slow_build ? rays_n / 10 : rays_n;
   const Scene scene = load_ply(*path);
   const Mesh mesh = scene.mesh();
   const Rays rays = scene_rays(scene, rays_n, 2024);
-  const Hits expected = intersect(Accel::build(mesh, {"naive"}), rays.view());
+  const Accel naive = Accel::build(mesh, {"naive"});
+  const Hits expected = intersect(naive, rays.view());
   std::size_t found = 0;
   for (std::size_t i = 0; i < expected.size(); ++i) found += expected.found(i);
   EXPECT_GT(found, rays.size() / 10) << "the ray set should mostly hit the scene";
-  const Accel accel = Accel::build(mesh, variant_options(structure, 0, 4));
-  EXPECT_TRUE(hits_match(mesh, rays.view(), expected, intersect(accel, rays.view())));
-  EXPECT_TRUE(occluded_match(rays.view(), expected, occluded(accel, rays.view())));
   const float t0 = 0.0f, t1 = 0.5f * (mesh.bounds_max().x - mesh.bounds_min().x);
   const RayBatchView scalar = rays.view(t0, t1);
-  const Hits expected_scalar = intersect(Accel::build(mesh, {"naive"}), scalar);
-  EXPECT_TRUE(hits_match(mesh, scalar, expected_scalar, intersect(accel, scalar)));
+  const Hits expected_scalar = intersect(naive, scalar);
+  for (const std::string& variant : shared_scene_variants()) {
+    SCOPED_TRACE(variant);
+    const Accel accel = Accel::build(mesh, variant_options(variant, 0, 4));
+    EXPECT_TRUE(hits_match(mesh, rays.view(), expected, intersect(accel, rays.view())));
+    EXPECT_TRUE(occluded_match(rays.view(), expected, occluded(accel, rays.view())));
+    EXPECT_TRUE(hits_match(mesh, scalar, expected_scalar, intersect(accel, scalar)));
+  }
 }
 
-TEST_P(Structures, SharedSceneBunny) { check_shared_scene(GetParam(), "bunny.ply", 3000); }
-TEST_P(Structures, SharedSceneSibenik) { check_shared_scene(GetParam(), "sibenik.ply", 3000); }
-TEST_P(Structures, SharedSceneCrytekSponza) {
-  check_shared_scene(GetParam(), "crytek_sponza.ply", 1500);
+TEST(SharedScenes, EveryStructureMatchesNaiveOnBunny) { check_shared_scene("bunny.ply", 3000); }
+TEST(SharedScenes, EveryStructureMatchesNaiveOnSibenik) {
+  check_shared_scene("sibenik.ply", 3000);
+}
+TEST(SharedScenes, EveryStructureMatchesNaiveOnCrytekSponza) {
+  check_shared_scene("crytek_sponza.ply", 1500);
 }
 
 TEST(SharedScenes, LoaderReadsTheManifestCounts) {
