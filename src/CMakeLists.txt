@@ -46,8 +46,18 @@ set_source_files_properties(traversal/wide_scalar.cpp traversal/wide_sse4.cpp
 # The scalar kernel is only the fallback of CPUs without SSE4.2: at -O3 GCC spends minutes
 # unrolling its emulated 16-lane packet loops (the longest compile of the library, several
 # times any other); -O1 takes a fraction of that, with the same IEEE results.
-set_property(SOURCE traversal/wide_scalar.cpp APPEND PROPERTY COMPILE_OPTIONS
-  $<$<NOT:$<CONFIG:Debug>>:-O1>)
+# Sanitizer builds compile the library at -O1 (what ASan recommends): the tests spend nearly
+# all their time in it (naive's answers, the builds), some 3x faster than at -O0, while the
+# tests themselves stay at -O0, which halves their compile. The scalar kernel is compiled
+# there without the sanitizers: instrumented, it took over 12 minutes of CPU at -O1 and ran
+# 10x slower than the others at -O0; every line of it is the SIMD kernels' template code,
+# which are instrumented.
+if(HITSCAN_SANITIZE)
+  target_compile_options(hitscan PRIVATE $<$<AND:$<CONFIG:Debug>,$<COMPILE_LANGUAGE:CXX>>:-O1>)
+  set_property(SOURCE traversal/wide_scalar.cpp APPEND PROPERTY COMPILE_OPTIONS
+    -fno-sanitize=all)
+endif()
+set_property(SOURCE traversal/wide_scalar.cpp APPEND PROPERTY COMPILE_OPTIONS -O1)
 target_link_libraries(hitscan PUBLIC Threads::Threads PRIVATE hitscan_warnings)
 # cuda.bvh2's kernels, or the stub that reports why there are none (cmake/HitscanCuda.cmake).
 if(HITSCAN_HAS_CUDA)

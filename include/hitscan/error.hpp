@@ -17,6 +17,7 @@ enum class ErrorCode {
   invalid_option,      // an option value outside its documented range
   unsupported,         // a feature that this build or machine lacks
   io_error,            // an unreadable or non-mesh file
+  interrupted,         // stopped through an Interrupt (options.hpp) before it finished
 };
 
 /// Derives from std::invalid_argument so that bindings map it to ValueError.

@@ -2,10 +2,22 @@
 // fast(), balanced() and best() pick a structure and its options together.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
+#include <functional>
 #include <string>
 
 namespace hitscan {
+
+/// Stops a running build or query early. Set `stop` from any thread, or give `poll`: the call
+/// runs it on its own thread between pieces of work, at most every 20 ms, and stops when it
+/// returns true (the Python bindings check for Ctrl-C there). The call then throws
+/// Error(ErrorCode::interrupted) within one piece of work (a chunk of rays, a node of a
+/// build): a query leaves its outputs partly written, a build leaves nothing behind.
+struct Interrupt {
+  std::atomic<bool> stop{false};
+  std::function<bool()> poll;
+};
 
 struct BuildOptions {
   /// Registered structure name; see hitscan::structures(). The default, bvh8, is the fastest
@@ -66,6 +78,8 @@ struct BuildOptions {
   /// cuda.bvh2: persistent threads (as many warps as fit on the device, each fetching 32
   /// rays at a time) instead of one thread per ray. Same hits either way.
   bool gpu_persistent = false;
+  /// Optional: lets another thread or a signal stop the build (see Interrupt). Not owned.
+  Interrupt* interrupt = nullptr;
 
   /// Quickest build: bvh8 from a binned SAH with 8 bins, leaves up to 8 triangles, no
   /// optimisation.
@@ -93,6 +107,8 @@ struct BuildOptions {
 struct QueryOptions {
   /// Worker threads for a batch query; 0 = all usable cores, 1 = the calling thread only.
   unsigned threads = 0;
+  /// Optional: lets another thread or a signal stop the query (see Interrupt). Not owned.
+  Interrupt* interrupt = nullptr;
 };
 
 }  // namespace hitscan

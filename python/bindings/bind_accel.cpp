@@ -10,6 +10,7 @@
 #include <nanobind/stl/vector.h>
 
 #include "bindings.hpp"
+#include "python_call.hpp"
 #include "hitscan/accel.hpp"
 #include "hitscan/error.hpp"
 
@@ -113,9 +114,11 @@ void bind_accel(nb::module_& m) {
             options.collapse_from = collapse_from;
             options.kernel = kernel;
             options.packets = packets;
-            Mesh copy = mesh;
-            nb::gil_scoped_release release;
-            return Accel::build(std::move(copy), options);
+            PythonCall call("build()");
+            options.interrupt = call.interrupt();
+            std::optional<Accel> built;
+            call.run([&] { built.emplace(Accel::build(Mesh(mesh), options)); });
+            return std::move(*built);
           },
           nb::arg("mesh"), nb::arg("structure"), nb::arg("threads"), nb::arg("max_leaf_size"),
           nb::arg("min_leaf_size"), nb::arg("bin_count"), nb::arg("traversal_cost"),
@@ -135,9 +138,12 @@ void bind_accel(nb::module_& m) {
             check_out(v, rays.count, "v");
             const HitBatchView hits{t.data(), prim.data(), u.data(), v.data()};
             const std::optional<CounterBatchView> view = counter_view(counters, rays.count);
-            nb::gil_scoped_release release;
-            if (view) self.intersect_counted(rays, hits, *view, {threads});
-            else self.intersect(rays, hits, {threads});
+            PythonCall call("intersect()");
+            const QueryOptions options{threads, call.interrupt()};
+            call.run([&] {
+              if (view) self.intersect_counted(rays, hits, *view, options);
+              else self.intersect(rays, hits, options);
+            });
           },
           nb::arg("origins"), nb::arg("directions"), nb::arg("tmin"), nb::arg("tmax"),
           nb::arg("t"), nb::arg("prim"), nb::arg("u"), nb::arg("v"), nb::arg("threads") = 0,
@@ -150,9 +156,12 @@ void bind_accel(nb::module_& m) {
             check_out(out, rays.count, "occluded");
             auto* mask = reinterpret_cast<std::uint8_t*>(out.data());
             const std::optional<CounterBatchView> view = counter_view(counters, rays.count);
-            nb::gil_scoped_release release;
-            if (view) self.occluded_counted(rays, mask, *view, {threads});
-            else self.occluded(rays, mask, {threads});
+            PythonCall call("occluded()");
+            const QueryOptions options{threads, call.interrupt()};
+            call.run([&] {
+              if (view) self.occluded_counted(rays, mask, *view, options);
+              else self.occluded(rays, mask, options);
+            });
           },
           nb::arg("origins"), nb::arg("directions"), nb::arg("tmin"), nb::arg("tmax"),
           nb::arg("out"), nb::arg("threads") = 0, nb::arg("counters") = nb::none())
@@ -164,9 +173,12 @@ void bind_accel(nb::module_& m) {
                           "visible(): q has " + std::to_string(q.shape(0)) + " rows; expected " +
                               std::to_string(p.shape(0)) + " (as many as p)");
             check_out(out, p.shape(0), "visible");
-            nb::gil_scoped_release release;
-            self.visible(p.data(), q.data(), p.shape(0), eps,
-                         reinterpret_cast<std::uint8_t*>(out.data()), {threads});
+            PythonCall call("visible()");
+            const QueryOptions options{threads, call.interrupt()};
+            call.run([&] {
+              self.visible(p.data(), q.data(), p.shape(0), eps,
+                           reinterpret_cast<std::uint8_t*>(out.data()), options);
+            });
           },
           nb::arg("p"), nb::arg("q"), nb::arg("eps"), nb::arg("out"), nb::arg("threads") = 0)
       .def_static("presets", [] {
@@ -199,10 +211,7 @@ void bind_accel(nb::module_& m) {
       .def("node_boxes", [](const Accel& self) {
         // {lower, upper: (K, 3) float32, depth, primitives: (K,) int32, leaf: (K,) uint8}
         std::vector<NodeBox> boxes;
-        {
-          nb::gil_scoped_release release;
-          boxes = self.node_boxes();
-        }
+        PythonCall("node_boxes()").run([&] { boxes = self.node_boxes(); });
         const std::size_t n = boxes.size();
         std::vector<float> lower(3 * n), upper(3 * n);
         std::vector<std::int32_t> depth(n), primitives(n);
@@ -223,7 +232,10 @@ void bind_accel(nb::module_& m) {
         return d;
       })
       .def("stats", [](const Accel& self) {
-        const AccelStats s = self.stats();
+        // The first call computes the tree's quality metrics (EPO: seconds on millions of
+        // triangles), without the GIL so that other Python threads run meanwhile.
+        AccelStats s;
+        PythonCall("stats()").run([&] { s = self.stats(); });
         nb::dict d;
         d["structure"] = s.structure;
         d["kernel"] = s.kernel.empty() ? nb::none() : nb::cast(s.kernel);

@@ -5,6 +5,7 @@
 #include <nanobind/stl/tuple.h>
 
 #include "bindings.hpp"
+#include "python_call.hpp"
 #include "hitscan/mesh.hpp"
 
 namespace nb = nanobind;
@@ -23,10 +24,9 @@ template <typename Real, typename Index>
 void add_constructor(nb::class_<Mesh>& cls) {
   cls.def("__init__", [](Mesh* self, Vertices<Real> v, Faces<Index> f) {
     Mesh mesh;
-    {
-      nb::gil_scoped_release release;
+    PythonCall("build()").run([&] {
       mesh = Mesh::from_arrays(v.data(), v.shape(0), f.data(), f.shape(0), "build()");
-    }
+    });
     new (self) Mesh(std::move(mesh));
   }, nb::arg("vertices"), nb::arg("faces"));
 }

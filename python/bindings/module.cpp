@@ -1,6 +1,7 @@
 // hitscan._core: calls the bind_* functions in order. The Python package wraps this module;
 // user-facing shape and dtype checks live there (python/hitscan/api.py), value checks in C++.
 #include "bindings.hpp"
+#include "python_call.hpp"
 #include "hitscan/version.hpp"
 
 NB_MODULE(_core, m) {
@@ -9,4 +10,5 @@ NB_MODULE(_core, m) {
   hitscan_py::bind_errors(m);
   hitscan_py::bind_mesh(m);
   hitscan_py::bind_accel(m);
+  hitscan_py::stop_calls_at_exit();
 }

@@ -39,14 +39,37 @@ def kernels() -> list[str]:
     return list(_core.kernels())
 
 
-def _array(where: str, name: str, value: Any) -> np.ndarray:
+def _array(where: str, name: str, value: Any, kinds: str = "fiu") -> np.ndarray:
+    """value as an array of one of the dtype kinds (f: float, i/u: integer)."""
     try:
         arr = np.asarray(value)
     except Exception as exc:  # ragged lists and the like
         raise HitscanError(f"{where}: {name} cannot be read as an array ({exc})") from None
-    if arr.dtype == np.bool_ or arr.dtype.kind not in "fiu":
-        raise HitscanError(f"{where}: {name} has dtype {arr.dtype}; expected a real number dtype")
+    if arr.dtype == np.bool_ or arr.dtype.kind not in kinds:
+        expected = "an integer dtype" if "f" not in kinds else "a real number dtype"
+        raise HitscanError(f"{where}: {name} has dtype {arr.dtype}; expected {expected}")
     return arr
+
+
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def _float32(where: str, name: str, arr: np.ndarray) -> np.ndarray:
+    """arr as C-contiguous float32; finite values beyond float32's range are an error (numpy
+    would make them infinite, with a warning)."""
+    if arr.dtype == np.float32:
+        return np.ascontiguousarray(arr)
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = np.ascontiguousarray(arr, dtype=np.float32)
+    if arr.dtype.kind == "f" and out.size:
+        overflow = np.isinf(out) & np.isfinite(arr)
+        if overflow.any():
+            i = np.unravel_index(int(np.argmax(overflow)), arr.shape)
+            index = ", ".join(str(int(k)) for k in i)
+            raise HitscanError(f"{where}: {name}[{index}] = {float(arr[i]):g} is beyond "
+                               f"float32's range (|x| <= {_FLOAT32_MAX:.4g}); hitscan traces "
+                               "in float32")
+    return out
 
 
 def _rows(where: str, name: str, value: Any, count: int | None = None) -> np.ndarray:
@@ -60,23 +83,24 @@ def _rows(where: str, name: str, value: Any, count: int | None = None) -> np.nda
 
 
 def _ray_rows(where: str, name: str, value: Any, count: int | None = None) -> np.ndarray:
-    return np.ascontiguousarray(_rows(where, name, value, count), dtype=np.float32)
+    return _float32(where, name, _rows(where, name, value, count))
 
 
 def _interval_bound(where: str, name: str, value: Any, count: int) -> np.ndarray:
     arr = _array(where, name, value)
     if arr.ndim == 0:
-        return arr.astype(np.float32).reshape(1)
+        return _float32(where, name, arr.reshape(1))
     if arr.ndim != 1 or arr.shape[0] != count:
         raise HitscanError(f"{where}: {name} has shape {arr.shape}; expected a scalar or "
                            f"({count},) (one per ray)")
-    return np.ascontiguousarray(arr, dtype=np.float32)
+    return _float32(where, name, arr)
 
 
 def _threads(where: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
-        raise HitscanError(f"{where}: threads = {value!r}; expected an integer >= 0 "
-                           "(0 = all cores)")
+    if (isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0
+            or value > 0xFFFFFFFF):
+        raise HitscanError(f"{where}: threads = {value!r}; expected an integer in "
+                           "[0, 2**32) (0 = all cores; more than the cores means all of them)")
     return int(value)
 
 
@@ -92,9 +116,7 @@ class Mesh:
         v = _rows(_where, "vertices", vertices)
         if v.dtype not in (np.float32, np.float64):
             v = v.astype(np.float64)
-        f = _array(_where, "faces", faces)
-        if f.dtype.kind not in "iu":
-            raise HitscanError(f"{_where}: faces has dtype {f.dtype}; expected an integer dtype")
+        f = _array(_where, "faces", faces, kinds="iu")
         if f.ndim != 2 or f.shape[1] != 3:
             raise HitscanError(f"{_where}: faces has shape {f.shape}; expected (F, 3)")
         if f.dtype not in _FACE_DTYPES:
@@ -105,6 +127,12 @@ class Mesh:
             f = f.astype(np.int64)
         v = np.ascontiguousarray(v)
         f = np.ascontiguousarray(f)
+        # Own copies, read-only: the caller's arrays stay writeable, and changing them later
+        # cannot make mesh.vertices disagree with the geometry the trees were built from.
+        if np.may_share_memory(v, vertices):
+            v = v.copy()
+        if np.may_share_memory(f, faces):
+            f = f.copy()
         self._core = _core.Mesh(v, f)  # validates values; raises HitscanError
         self.vertices = v
         self.faces = f

@@ -18,9 +18,12 @@ def load(path: Any) -> Mesh:
     "bunny" names the bundled default scene.
     """
     where = "load()"
-    if isinstance(path, bytes):
-        path = path.decode()
-    path = os.fspath(path)
+    try:
+        # bytes paths in the file system's encoding, undecodable bytes kept (surrogateescape)
+        path = os.fsdecode(os.fspath(path))
+    except TypeError:
+        raise HitscanError(f"{where}: path is a {type(path).__name__}; expected a str, bytes or "
+                           "os.PathLike file name") from None
     if path == "bunny":
         path = DEFAULT_SCENE
     if not os.path.isfile(path):

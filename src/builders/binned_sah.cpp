@@ -19,6 +19,7 @@
 
 #include "builders/binning.hpp"
 #include "builders/top_down.hpp"
+#include "parallel/interrupt.hpp"
 
 namespace hitscan {
 
@@ -47,6 +48,7 @@ class BinnedSahBuilder {
     const std::size_t n = end - begin;
     BuildNode& out = arena_[node];
     out.box = box;
+    if (n >= interrupt_node_size) interrupt_.check();
     if (n <= config_.min_leaf_size) return make_leaf(out, begin, n);
 
     // Near the kernels' stack limit, fall back to median splits, which bound the depth.
@@ -183,6 +185,7 @@ class BinnedSahBuilder {
 
   std::span<PrimRef> refs_;
   const BinnedSahConfig& config_;
+  const InterruptCheck interrupt_{config_.interrupt, "build()"};
   TaskGroup& tasks_;
   NodeArena& arena_;
 };

@@ -6,6 +6,7 @@
 
 #include "builders/cost_model.hpp"
 #include "builders/prim_ref.hpp"
+#include "hitscan/options.hpp"
 #include "layouts/bvh2.hpp"
 #include "parallel/thread_pool.hpp"
 
@@ -27,6 +28,8 @@ struct BinnedSahConfig {
   /// every split the bins could. 6 took the fewest instructions on Sibenik (callgrind: 209M
   /// per build against 224M for 0 and 222M for 16).
   std::uint32_t sweep_threshold = 6;
+  /// Lets the caller stop the build (hitscan/options.hpp); null: never stops.
+  Interrupt* interrupt = nullptr;
 };
 
 /// Reorders refs; the leaves of the returned tree index the new order.

@@ -17,10 +17,13 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <string>
 #include <utility>
 #include <vector>
 
 #include "builders/spatial_split.hpp"
+#include "hitscan/error.hpp"
+#include "parallel/interrupt.hpp"
 
 namespace hitscan {
 
@@ -79,7 +82,8 @@ class Builder {
         box_(tris.size()) {}
 
   KdTree run() {
-    HITSCAN_ASSERT(tris_.size() <= tri_mask);
+    if (tris_.size() > tri_mask)
+      too_large(std::to_string(tris_.size()) + " triangles; it holds at most 2^30 - 1");
     Events events;
     std::size_t count = 0;
     HITSCAN_ASSERT(boxes_.size() == tris_.size());
@@ -103,6 +107,7 @@ class Builder {
  private:
   void build(std::uint32_t node, const Aabb& cell, Events events, std::size_t count,
              std::size_t depth) {
+    if (count >= interrupt_node_size) interrupt_.check();
     const Split split =
         count == 0 || depth >= max_depth_ ? Split{} : find_split(cell, events, count);
     // Automatic termination: a leaf wherever no split is cheaper than testing every triangle.
@@ -115,8 +120,9 @@ class Builder {
     partition(split, events, left, right, left_count, right_count);
     events = {};  // release the parent's lists before descending
 
+    if (tree_.nodes.size() + 1 > config_.max_indices)
+      too_large("more than 2^30 nodes (at most 2^30 - 1: 30-bit node indices)");
     const auto children = static_cast<std::uint32_t>(tree_.nodes.size());
-    HITSCAN_ASSERT(children + 1 <= KdNode::max_index);
     tree_.nodes.emplace_back();
     tree_.nodes.emplace_back();
     tree_.nodes[node] = KdNode::inner(split.axis, split.pos, children);
@@ -126,11 +132,18 @@ class Builder {
     build(children + 1, right_cell, std::move(right), right_count, depth + 1);
   }
 
+  // Release builds check the limits of the layout too: past them the tree would be corrupt.
+  [[noreturn]] static void too_large(const std::string& what) {
+    throw Error(ErrorCode::unsupported,
+                "build(): kdtree.sah over this mesh needs " + what + "; use a BVH (bvh8)");
+  }
+
   void make_leaf(std::uint32_t node, const std::vector<Event>& events) {
     const auto first = static_cast<std::uint32_t>(tree_.prim_ids.size());
     for (const Event& e : events)
       if (e.type() != end_event) tree_.prim_ids.push_back(e.tri());  // once per triangle
-    HITSCAN_ASSERT(tree_.prim_ids.size() <= KdNode::max_index);
+    if (tree_.prim_ids.size() > config_.max_indices)
+      too_large("more than 2^30 triangle references (at most 2^30 - 1: 30-bit indices)");
     const auto count = static_cast<std::uint32_t>(tree_.prim_ids.size() - first);
     tree_.nodes[node] = KdNode::leaf(first, count);
   }
@@ -252,6 +265,7 @@ class Builder {
   std::span<const Triangle> tris_;
   std::span<const Aabb> boxes_;
   KdTreeSahConfig config_;
+  const InterruptCheck interrupt_{config_.interrupt, "build()"};
   std::vector<std::uint8_t> side_;   // per triangle, valid within one partition
   std::vector<Aabb> box_;            // per straddling triangle, valid within one partition
   std::vector<std::uint32_t> straddlers_;

@@ -8,6 +8,7 @@
 #include <span>
 
 #include "geometry/triangle.hpp"
+#include "hitscan/options.hpp"
 #include "layouts/kdtree.hpp"
 
 namespace hitscan {
@@ -20,6 +21,11 @@ struct KdTreeSahConfig {
   float empty_bonus = 0.8f;        // lambda: cost multiplier of a split with an empty side
   /// Deepest tree (root = depth 1); 0 = 8 + 1.3 log2(N). Always capped at kdtree_max_depth.
   std::size_t max_depth = 0;
+  /// Most nodes and triangle references: the layout's 30-bit indices (smaller in tests, to
+  /// reach the check that a mesh past them fails with an Error rather than a corrupt tree).
+  std::size_t max_indices = KdNode::max_index;
+  /// Lets the caller stop the build (hitscan/options.hpp); null: never stops.
+  Interrupt* interrupt = nullptr;
 };
 
 /// tris are the mesh's triangles (degenerate ones, with NaN vertices, are left out of the

@@ -9,6 +9,8 @@
 #include <algorithm>
 #include <map>
 
+#include "parallel/interrupt.hpp"
+
 namespace hitscan {
 
 namespace {
@@ -31,6 +33,7 @@ class MedianBuilder {
     Bvh2Node& n = bvh_.nodes[node];
     n.box = box;
     const std::size_t count = end - begin;
+    if (count >= interrupt_node_size) interrupt_.check();
     if (count <= config_.max_leaf_size) {
       n.index = static_cast<std::uint32_t>(begin);
       n.count = static_cast<std::uint16_t>(count);
@@ -74,6 +77,7 @@ class MedianBuilder {
 
   std::span<PrimRef> refs_;
   const MedianConfig& config_;
+  const InterruptCheck interrupt_{config_.interrupt, "build()"};
   ThreadPool& pool_;
   Bvh2& bvh_;
   std::map<std::size_t, std::size_t> subtree_nodes_;  // read-only once the build starts

@@ -5,6 +5,7 @@
 #include <span>
 
 #include "builders/prim_ref.hpp"
+#include "hitscan/options.hpp"
 #include "layouts/bvh2.hpp"
 #include "parallel/thread_pool.hpp"
 
@@ -15,6 +16,8 @@ struct MedianConfig {
   std::uint32_t max_leaf_size = 4;
   /// Threads for the build (0 = all).
   unsigned threads = 0;
+  /// Lets the caller stop the build (hitscan/options.hpp); null: never stops.
+  Interrupt* interrupt = nullptr;
 };
 
 /// Reorders refs. Each node's primitives are split at their median centroid along the longest

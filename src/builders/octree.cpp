@@ -3,9 +3,13 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
+#include <limits>
+#include <string>
 #include <vector>
 
 #include "geometry/triangle_box.hpp"
+#include "hitscan/error.hpp"
 
 namespace hitscan {
 
@@ -58,7 +62,15 @@ class OctreeBuilder {
   }
 
  private:
+  // Release builds check the limits of the layout too: past them the tree would be corrupt.
+  [[noreturn]] static void too_large(const char* what) {
+    throw Error(ErrorCode::unsupported, std::string("build(): octree over this mesh needs ") +
+                                            what + "; use a BVH (bvh8)");
+  }
+
   void make_leaf(std::uint32_t node, const std::vector<std::uint32_t>& ids) {
+    if (out_.prim_ids.size() + ids.size() > config_.max_indices)
+      too_large("more than 2^32 - 1 triangle references (32-bit indices)");
     out_.nodes[node].index = static_cast<std::uint32_t>(out_.prim_ids.size());
     out_.nodes[node].info = OctreeNode::leaf_flag | static_cast<std::uint32_t>(ids.size());
     out_.prim_ids.insert(out_.prim_ids.end(), ids.begin(), ids.end());
@@ -114,6 +126,8 @@ class OctreeBuilder {
       return make_leaf(node, ids);
 
     std::vector<std::uint32_t>().swap(ids);  // free the parent's list before recursing
+    if (out_.nodes.size() + 8 > config_.max_indices)
+      too_large("more than 2^32 - 1 nodes (32-bit indices)");
     const auto first = static_cast<std::uint32_t>(out_.nodes.size());
     out_.nodes.resize(first + std::popcount(mask));
     out_.nodes[node].index = first;

@@ -3,6 +3,7 @@
 // decided by the exact separating-axis test (geometry/triangle_box.hpp), not by its box.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <span>
 
@@ -21,6 +22,9 @@ struct OctreeConfig {
   /// A box the root must cover too: the mesh's bounds, which include the vertices of the
   /// dropped degenerate triangles, so that every ray meeting the mesh's box enters the root.
   Aabb cover;
+  /// Most nodes and triangle references: the layout's 32-bit indices (smaller in tests, to
+  /// reach the check that a mesh past them fails with an Error rather than a corrupt tree).
+  std::size_t max_indices = 0xffffffffu;
 };
 
 /// tris: make_triangles(mesh), in mesh order (prim_ids index them). Degenerate triangles (NaN

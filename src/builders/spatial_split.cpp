@@ -20,6 +20,7 @@
 
 #include "builders/binning.hpp"
 #include "builders/top_down.hpp"
+#include "parallel/interrupt.hpp"
 
 namespace hitscan {
 
@@ -151,6 +152,7 @@ class SpatialSplitBuilder {
     out.box = box;
     if (n <= config_.min_leaf_size) return make_leaf(out, begin, n);
     const std::size_t end = begin + n;
+    if (n >= interrupt_node_size) interrupt_.check();
     const float area = box.half_area();
 
     // Near the kernels' stack limit, fall back to median splits, which bound the depth.
@@ -364,6 +366,7 @@ class SpatialSplitBuilder {
   std::vector<PrimRef>& refs_;
   std::span<const Triangle> tris_;
   const SpatialSplitConfig& config_;
+  const InterruptCheck interrupt_{config_.interrupt, "build()"};
   ThreadPool& pool_;
   NodeArena& arena_;
   float min_overlap_;

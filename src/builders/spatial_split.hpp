@@ -10,6 +10,7 @@
 #include "builders/cost_model.hpp"
 #include "builders/prim_ref.hpp"
 #include "geometry/triangle.hpp"
+#include "hitscan/options.hpp"
 #include "layouts/bvh2.hpp"
 #include "parallel/thread_pool.hpp"
 
@@ -30,6 +31,8 @@ struct SpatialSplitConfig {
   SahCosts costs;
   /// Threads for the build (0 = all); the tree is the same for any count.
   unsigned threads = 0;
+  /// Lets the caller stop the build (hitscan/options.hpp); null: never stops.
+  Interrupt* interrupt = nullptr;
 };
 
 /// tris are the mesh's triangles in mesh order (refs[i].id indexes them; degenerate ones, with

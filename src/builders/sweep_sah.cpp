@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "builders/top_down.hpp"
+#include "parallel/interrupt.hpp"
 
 namespace hitscan {
 
@@ -42,6 +43,7 @@ class SweepSahBuilder {
 
   void build(std::uint32_t node, std::size_t begin, std::size_t end, std::size_t depth) {
     const std::size_t n = end - begin;
+    if (n >= interrupt_node_size) interrupt_.check();
     BuildNode& out = arena_[node];
     out.box = Aabb{};
     for (std::size_t i = begin; i < end; ++i) out.box.extend(refs_[order_[0][i]].box);
@@ -121,6 +123,7 @@ class SweepSahBuilder {
 
   std::span<const PrimRef> refs_;
   const SweepSahConfig& config_;
+  const InterruptCheck interrupt_{config_.interrupt, "build()"};
   ThreadPool& pool_;
   NodeArena& arena_;
   std::vector<std::uint32_t> order_[3];  // per axis: ref indices sorted by centroid

@@ -6,6 +6,7 @@
 
 #include "builders/cost_model.hpp"
 #include "builders/prim_ref.hpp"
+#include "hitscan/options.hpp"
 #include "layouts/bvh2.hpp"
 #include "parallel/thread_pool.hpp"
 
@@ -19,6 +20,8 @@ struct SweepSahConfig {
   SahCosts costs;
   /// Threads for the build (0 = all).
   unsigned threads = 0;
+  /// Lets the caller stop the build (hitscan/options.hpp); null: never stops.
+  Interrupt* interrupt = nullptr;
 };
 
 /// Reorders refs; the leaves of the returned tree index the new order.

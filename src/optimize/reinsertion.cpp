@@ -8,6 +8,8 @@
 #include <utility>
 #include <vector>
 
+#include "parallel/interrupt.hpp"
+
 namespace hitscan {
 
 namespace {
@@ -412,7 +414,10 @@ Bvh2 optimize_reinsertion(const Bvh2& bvh, const ReinsertionConfig& config, Thre
   const std::size_t limit = std::max(bvh2_max_depth, bvh.depth());
   Optimizer opt(from_bvh2(bvh), config.costs, limit);
   const double before = opt.sah();
+  // Asked between batches and every 64 moves: also where an interrupt stops the work.
+  const InterruptCheck interrupt(config.interrupt, "build()");
   const auto out_of_time = [&] {
+    interrupt.check();
     return config.time_budget_seconds > 0 && elapsed() >= config.time_budget_seconds;
   };
 

@@ -7,6 +7,7 @@
 #include <cstdint>
 
 #include "builders/cost_model.hpp"
+#include "hitscan/options.hpp"
 #include "layouts/bvh2.hpp"
 #include "parallel/thread_pool.hpp"
 
@@ -25,6 +26,8 @@ struct ReinsertionConfig {
   SahCosts costs;
   /// Threads (0 = all); the result is the same for any thread count.
   unsigned threads = 0;
+  /// Lets the caller stop the optimisation (hitscan/options.hpp); null: never stops.
+  Interrupt* interrupt = nullptr;
 };
 
 /// What an optimisation did, for stats and the notes.

@@ -2,8 +2,13 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cmath>
+#include <cstdlib>
 #include <exception>
+#include <fstream>
 #include <memory>
+#include <sstream>
+#include <string>
 
 #if defined(__linux__)
 #include <sched.h>
@@ -13,20 +18,58 @@ namespace hitscan {
 
 namespace {
 
-// The CPUs this process may run on (taskset, cgroups), not merely those the machine has.
+// A cgroup's CPU quota in CPUs, or 0 when there is none: cgroup v2's cpu.max, else v1's cfs
+// quota and period.
+unsigned cgroup_cpu_quota() {
+#if defined(__linux__)
+  if (std::ifstream v2("/sys/fs/cgroup/cpu.max"); v2) {
+    std::string line;
+    std::getline(v2, line);
+    return cpus_of_cpu_max(line);
+  }
+  std::ifstream q("/sys/fs/cgroup/cpu/cpu.cfs_quota_us");
+  std::ifstream p("/sys/fs/cgroup/cpu/cpu.cfs_period_us");
+  std::string quota, period;
+  if (q >> quota && p >> period) return cpus_of_cpu_max(quota + " " + period);
+#endif
+  return 0;
+}
+
+// The CPUs this process may use: those it may run on (taskset, cpusets), capped by a cgroup
+// CPU quota (containers), not merely those the machine has.
 unsigned usable_cpus() {
+  unsigned n = std::max(1u, std::thread::hardware_concurrency());
 #if defined(__linux__)
   cpu_set_t set;
-  if (sched_getaffinity(0, sizeof set, &set) == 0) return std::max(1, CPU_COUNT(&set));
+  if (sched_getaffinity(0, sizeof set, &set) == 0)
+    n = static_cast<unsigned>(std::max(1, CPU_COUNT(&set)));
 #endif
-  return std::max(1u, std::thread::hardware_concurrency());
+  const unsigned quota = cgroup_cpu_quota();
+  return quota > 0 ? std::min(n, quota) : n;
 }
 
 }  // namespace
 
+unsigned cpus_of_cpu_max(const std::string& cpu_max) {
+  std::istringstream in(cpu_max);
+  std::string quota;
+  double period = 0;
+  if (!(in >> quota >> period) || quota == "max" || !(period > 0)) return 0;
+  const double q = std::atof(quota.c_str());  // v1 writes -1 for none
+  return q > 0 ? static_cast<unsigned>(std::ceil(q / period)) : 0u;
+}
+
+std::size_t ThreadPool::queued() {
+  std::lock_guard lock(mutex_);
+  return queue_.size();
+}
+
 ThreadPool& ThreadPool::global() {
-  static ThreadPool pool(usable_cpus() - 1);
-  return pool;
+  // Never destroyed: at exit a query may still run on another thread (a Python daemon
+  // thread), and joining or destroying the workers under it would hang or abort the process.
+  // The OS ends the workers with the process.
+  static ThreadPool* const pool = new ThreadPool(usable_cpus() - 1);
+  return *pool;
 }
 
 unsigned resolve_threads(unsigned requested) {
@@ -54,19 +97,26 @@ void ThreadPool::worker_loop() {
       std::unique_lock lock(mutex_);
       wake_.wait(lock, [this] { return stopping_ || !queue_.empty(); });
       if (queue_.empty()) return;  // stopping and drained
-      task = std::move(queue_.front());
+      task = std::move(queue_.front().run);
       queue_.pop_front();
     }
     task();
   }
 }
 
-void ThreadPool::submit(std::function<void()> task) {
+void ThreadPool::submit(const void* owner, std::function<void()> task) {
   {
     std::lock_guard lock(mutex_);
-    queue_.push_back(std::move(task));
+    queue_.push_back({owner, std::move(task)});
   }
   wake_.notify_one();
+}
+
+void ThreadPool::withdraw(const void* owner) {
+  std::lock_guard lock(mutex_);
+  queue_.erase(std::remove_if(queue_.begin(), queue_.end(),
+                              [&](const Queued& q) { return q.owner == owner; }),
+               queue_.end());
 }
 
 namespace {
@@ -78,6 +128,7 @@ struct Job {
   std::size_t count = 0, grain = 1, chunks = 0;
   std::atomic<std::size_t> next{0};
   std::atomic<std::size_t> done{0};
+  std::atomic<bool> failed{false};  // read by every chunk; `error` only under `mutex`
   std::mutex mutex;
   std::condition_variable finished;
   std::exception_ptr error;
@@ -87,10 +138,13 @@ struct Job {
       const std::size_t chunk = next.fetch_add(1);
       if (chunk >= chunks) return;
       try {
-        if (!error) body(chunk * grain, std::min(count, (chunk + 1) * grain));
+        // After a failure the remaining chunks are only counted: the call rethrows anyway.
+        if (!failed.load(std::memory_order_relaxed))
+          body(chunk * grain, std::min(count, (chunk + 1) * grain));
       } catch (...) {
         std::lock_guard lock(mutex);
         if (!error) error = std::current_exception();
+        failed.store(true, std::memory_order_relaxed);
       }
       if (done.fetch_add(1) + 1 == chunks) {
         std::lock_guard lock(mutex);
@@ -118,8 +172,9 @@ void ThreadPool::parallel_for(std::size_t count, std::size_t grain, unsigned thr
   job->count = count;
   job->grain = grain;
   job->chunks = chunks;
-  for (unsigned i = 1; i < threads; ++i) submit([job] { job->work(); });
+  for (unsigned i = 1; i < threads; ++i) submit(job.get(), [job] { job->work(); });
   job->work();
+  withdraw(job.get());  // every chunk is taken: helpers not yet started would find none
   {
     std::unique_lock lock(job->mutex);
     job->finished.wait(lock, [&] { return job->done.load() == job->chunks; });
@@ -179,12 +234,15 @@ struct TaskGroup::State {
 };
 
 TaskGroup::TaskGroup(ThreadPool& pool, unsigned threads)
-    : state_(std::make_shared<State>()),
+    : pool_(pool),
+      state_(std::make_shared<State>()),
       threads_(threads == 0 ? pool.max_threads() : std::min(threads, pool.max_threads())) {
-  for (unsigned i = 1; i < threads_; ++i) pool.submit([state = state_] { state->help(); });
+  for (unsigned i = 1; i < threads_; ++i)
+    pool.submit(state_.get(), [state = state_] { state->help(); });
 }
 
 TaskGroup::~TaskGroup() {
+  pool_.withdraw(state_.get());  // workers that never joined leave no task behind
   std::unique_lock lock(state_->mutex);
   state_->closing = true;
   state_->changed.notify_all();

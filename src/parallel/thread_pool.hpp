@@ -13,6 +13,7 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -39,13 +40,23 @@ class ThreadPool {
   /// Runs each task, in parallel when threads allow, and waits for all of them.
   void run_all(std::vector<std::function<void()>>& tasks, unsigned threads);
 
+  /// Tasks waiting for a worker (for tests: calls withdraw the helpers they no longer need).
+  std::size_t queued();
+
  private:
   friend class TaskGroup;
+  // A queued task and the call it helps (a parallel_for's job, a TaskGroup), so that the call
+  // can withdraw the helpers that have not started when it no longer needs them.
+  struct Queued {
+    const void* owner;
+    std::function<void()> run;
+  };
   void worker_loop();
-  void submit(std::function<void()> task);
+  void submit(const void* owner, std::function<void()> task);
+  void withdraw(const void* owner);
 
   std::vector<std::thread> workers_;
-  std::deque<std::function<void()>> queue_;
+  std::deque<Queued> queue_;
   std::mutex mutex_;
   std::condition_variable wake_;
   bool stopping_ = false;
@@ -80,11 +91,17 @@ class TaskGroup {
   struct Task;
   struct State;
   void run_task(Task& t);
+  ThreadPool& pool_;
   std::shared_ptr<State> state_;
   unsigned threads_;
 };
 
-/// Effective thread count for a request (0 = all hardware threads).
+/// Effective thread count for a request (0 = all usable CPUs).
 unsigned resolve_threads(unsigned requested);
+
+/// The CPUs a cgroup CPU quota allows, rounded up (2.5 CPUs: 3), or 0 for no quota, from
+/// cgroup v2's cpu.max line ("max 100000", "250000 100000") or v1's "quota period" (quota -1:
+/// none). The pool's size is the smaller of this and the CPUs the process may run on.
+unsigned cpus_of_cpu_max(const std::string& cpu_max);
 
 }  // namespace hitscan

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "geometry/vec.hpp"
+#include "parallel/interrupt.hpp"
 #include "query/structure.hpp"
 #include "simd/cpu.hpp"
 #include "query/validate_input.hpp"
@@ -76,13 +77,24 @@ void validate_batch(const RayBatchView& rays, const char* where, unsigned thread
 }
 
 // The one batch loop behind the four queries: validate every ray, then chunks over the pool,
-// of the size the structure asks for.
+// of the size the structure asks for. With an Interrupt, every chunk checks it first (a
+// thread's range is cut into chunks even on one thread), and the call throws once stopped.
 template <typename Trace>
 void run_batch(const Structure& structure, const RayBatchView& rays, const char* where,
                const QueryOptions& options, Trace trace) {
   validate_batch(rays, where, options.threads);
-  ThreadPool::global().parallel_for(rays.count, structure.ray_grain(rays.count), options.threads,
-                                    trace);
+  const std::size_t grain = structure.ray_grain(rays.count);
+  if (options.interrupt == nullptr) {
+    ThreadPool::global().parallel_for(rays.count, grain, options.threads, trace);
+    return;
+  }
+  const InterruptCheck interrupt(options.interrupt, where);
+  ThreadPool::global().parallel_for(rays.count, grain, options.threads,
+                                    [&](std::size_t begin, std::size_t end) {
+    for (std::size_t b = begin; b < end && !interrupt.stopped(); b += grain)
+      trace(b, std::min(end, b + grain));
+  });
+  interrupt.check();
 }
 
 }  // namespace
@@ -143,8 +155,9 @@ void Accel::visible(const float* p, const float* q, std::size_t count, float eps
                   "visible(): q[" + std::to_string(i) + "] - p[" + std::to_string(i) + "] = " +
                       format_point(directions.data() + 3 * i) +
                       " overflows float32; expected points less than 3.4e38 apart per axis");
-    const bool same = directions[3 * i] == 0.0f && directions[3 * i + 1] == 0.0f &&
-                      directions[3 * i + 2] == 0.0f;
+    // Coincident, or closer than the shortest direction a query takes: nothing lies between.
+    const float* d = directions.data() + 3 * i;
+    const bool same = largest_component(d) < min_direction_component;
     if (same) directions[3 * i] = 1.0f;
     tmax[i] = same ? 0.0f : 1.0f - eps;
   }

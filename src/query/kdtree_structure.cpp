@@ -78,7 +78,9 @@ class KdTreeStructure final : public RayByRayStructure<KdTreeStructure> {
         triangles_(mesh.triangle_count()) {
     // Built sequentially whatever options.threads says: the same tree for any thread count.
     const std::vector<Triangle> tris = make_triangles(mesh);
-    tree_ = build_kdtree_sah(tris, triangle_boxes(mesh), KdTreeSahConfig{});
+    KdTreeSahConfig config;
+    config.interrupt = options.interrupt;
+    tree_ = build_kdtree_sah(tris, triangle_boxes(mesh), config);
     HITSCAN_ASSERT(tree_.depth() <= kdtree_max_depth);
     leaf_tris_.resize(tree_.prim_ids.size());
     for (std::size_t k = 0; k < leaf_tris_.size(); ++k) leaf_tris_[k] = tris[tree_.prim_ids[k]];

@@ -116,23 +116,29 @@ constexpr const char* optimized_name = "bvh2.optimized";
 constexpr Bvh2BuilderEntry bvh2_builders[] = {
     {"bvh2.median", "binary BVH, median split on the longest centroid axis",
      [](const Mesh&, std::vector<PrimRef>& refs, const BuildOptions& o, ThreadPool& pool) {
-       return build_median(refs, {o.max_leaf_size, o.threads}, pool);
+       MedianConfig config{o.max_leaf_size, o.threads};
+       config.interrupt = o.interrupt;
+       return build_median(refs, config, pool);
      }},
     {"bvh2.sweep", "binary BVH, full-sweep SAH over every centroid split on every axis",
      [](const Mesh&, std::vector<PrimRef>& refs, const BuildOptions& o, ThreadPool& pool) {
-       return build_sweep_sah(refs, {o.min_leaf_size, o.max_leaf_size, sah_costs(o), o.threads},
-                              pool);
+       SweepSahConfig config{o.min_leaf_size, o.max_leaf_size, sah_costs(o), o.threads};
+       config.interrupt = o.interrupt;
+       return build_sweep_sah(refs, config, pool);
      }},
     {"bvh2.binned", "binary BVH, binned SAH (Wald 2007): the default",
      [](const Mesh&, std::vector<PrimRef>& refs, const BuildOptions& o, ThreadPool& pool) {
-       return build_binned_sah(
-           refs, {o.bin_count, o.min_leaf_size, o.max_leaf_size, sah_costs(o), o.threads}, pool);
+       BinnedSahConfig config{o.bin_count, o.min_leaf_size, o.max_leaf_size, sah_costs(o),
+                              o.threads};
+       config.interrupt = o.interrupt;
+       return build_binned_sah(refs, config, pool);
      }},
     {"bvh2.sbvh", "binary BVH with spatial splits (SBVH, Stich et al. 2009)",
      [](const Mesh& mesh, std::vector<PrimRef>& refs, const BuildOptions& o, ThreadPool& pool) {
-       const SpatialSplitConfig config{o.bin_count,     o.spatial_bins,  o.spatial_alpha,
-                                       o.reference_budget, o.min_leaf_size, o.max_leaf_size,
-                                       sah_costs(o),    o.threads};
+       SpatialSplitConfig config{o.bin_count,        o.spatial_bins,  o.spatial_alpha,
+                                 o.reference_budget, o.min_leaf_size, o.max_leaf_size,
+                                 sah_costs(o),       o.threads};
+       config.interrupt = o.interrupt;
        return build_spatial_split(refs, make_triangles(mesh), config, pool);
      }},
     {optimized_name,
@@ -143,6 +149,7 @@ constexpr Bvh2BuilderEntry bvh2_builders[] = {
        config.time_budget_seconds = o.optimize_seconds;
        config.costs = sah_costs(o);
        config.threads = o.threads;
+       config.interrupt = o.interrupt;
        return optimize_reinsertion(build_bvh2(o.optimize_from, mesh, refs, o, pool), config,
                                    pool);
      }},

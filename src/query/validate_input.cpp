@@ -59,14 +59,14 @@ void check_rows_finite(const float* rows, std::size_t first, std::size_t count, 
   }
 }
 
-void check_nonzero_rows(const float* rows, std::size_t first, std::size_t count, const char* where,
-                        const char* name) {
+void check_direction_lengths(const float* rows, std::size_t first, std::size_t count,
+                             const char* where, const char* name) {
   for (std::size_t begin = first; begin < count; begin += check_block) {
     const std::size_t end = std::min(count, begin + check_block);
     std::uint32_t bad = 0;
     for (std::size_t i = begin; i < end; ++i) {
       const float* d = rows + 3 * i;
-      bad |= std::uint32_t((d[0] == 0.0f) & (d[1] == 0.0f) & (d[2] == 0.0f));
+      bad |= std::uint32_t(largest_component(d) < min_direction_component);
     }
     if (!bad) continue;
     for (std::size_t i = begin; i < end; ++i) {
@@ -75,6 +75,11 @@ void check_nonzero_rows(const float* rows, std::size_t first, std::size_t count,
         fail(ErrorCode::invalid_ray, where,
              std::string(name) + "[" + std::to_string(i) +
                  "] = (0, 0, 0); expected a nonzero direction");
+      if (largest_component(d) < min_direction_component)
+        fail(ErrorCode::invalid_ray, where,
+             std::string(name) + "[" + std::to_string(i) + "] = " + format_point(d) +
+                 " is too short: expected a component of magnitude >= 2^-64 (5.4e-20), below "
+                 "which t overflows float32 (t counts direction lengths; scale it up)");
     }
   }
 }
@@ -107,7 +112,7 @@ void validate_rays(const RayBatchView& rays, const char* where, std::size_t begi
   if (begin >= end) return;
   check_rows_finite(rays.origins, begin, end, where, "origins");
   check_rows_finite(rays.directions, begin, end, where, "directions");
-  check_nonzero_rows(rays.directions, begin, end, where, "directions");
+  check_direction_lengths(rays.directions, begin, end, where, "directions");
   check_interval_bound(rays.tmin, rays.tmin_stride, begin, end, where, "tmin");
   check_interval_bound(rays.tmax, rays.tmax_stride, begin, end, where, "tmax");
 }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <map>
@@ -581,8 +582,12 @@ Scene load_ply(const std::string& path) {
 std::optional<std::string> shared_scene_path(const std::string& file) {
   const std::string path = std::string(HITSCAN_SHARED_SCENES_DIR) + "/" + file;
   std::ifstream probe(path, std::ios::binary);
-  if (!probe) return std::nullopt;
-  return path;
+  if (probe) return path;
+  // CI always has the scenes: there a missing one fails the test instead of skipping it.
+  const char* ci = std::getenv("CI");
+  if (ci != nullptr && std::string(ci) == "true")
+    throw std::runtime_error("CI=true but shared scene " + path + " is missing");
+  return std::nullopt;
 }
 
 Rays scene_rays(const Scene& scene, std::size_t n, std::uint64_t seed) {

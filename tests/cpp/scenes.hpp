@@ -148,7 +148,8 @@ std::vector<Case> generator_cases();
 /// x y z, `element face M` with `property list uchar int vertex_indices` (3 per face).
 /// Throws std::runtime_error with the reason on anything else.
 Scene load_ply(const std::string& path);
-/// Path of a shared scene (e.g. "bunny.ply") when the file exists.
+/// Path of a shared scene (e.g. "bunny.ply") when the file exists; nullopt when it does not,
+/// except in CI (CI=true), where the scenes are always there: it throws (the test fails).
 std::optional<std::string> shared_scene_path(const std::string& file);
 /// A few thousand rays for a large scene: primary-like, random, and from its triangles.
 Rays scene_rays(const Scene& scene, std::size_t n, std::uint64_t seed);

@@ -18,6 +18,7 @@
 #include "expect_hits.hpp"
 #include "geometry/triangle.hpp"
 #include "hitscan/accel.hpp"
+#include "hitscan/error.hpp"
 #include "layouts/kdtree.hpp"
 #include "scenes.hpp"
 
@@ -434,6 +435,23 @@ TEST(KdTree, Stats) {
   EXPECT_EQ(t.nodes, 1u);
   EXPECT_DOUBLE_EQ(t.predicted_nodes_per_ray, 1.0);
   EXPECT_DOUBLE_EQ(t.predicted_triangles_per_ray, 1.0);
+}
+
+// Past the layout's 30-bit indices the build fails with an Error, in release builds too,
+// instead of packing truncated indices: checked with a limit lowered to reach it.
+TEST(KdTreeLimits, PastTheIndexLimitTheBuildFailsWithAnError) {
+  const Scene scene = random_soup(2000, 31);
+  KdTreeSahConfig config;
+  config.max_indices = 500;
+  try {
+    (void)build_tree(scene, config);
+    ADD_FAILURE() << "a tree past its index limit was built";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ErrorCode::unsupported);
+    EXPECT_NE(std::string(e.what()).find("kdtree.sah"), std::string::npos) << e.what();
+  }
+  config.max_indices = KdNode::max_index;
+  EXPECT_NO_THROW((void)build_tree(scene, config));
 }
 
 }  // namespace

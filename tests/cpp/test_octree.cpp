@@ -15,6 +15,7 @@
 #include "builders/octree.hpp"
 #include "expect_hits.hpp"
 #include "geometry/triangle_box.hpp"
+#include "hitscan/error.hpp"
 #include "layouts/octree.hpp"
 #include "scenes.hpp"
 
@@ -531,6 +532,21 @@ TEST(OctreeStructure, DeterministicForAnyThreadCount) {
   o.threads = 0;
   const Accel all = Accel::build(mesh, o);
   EXPECT_TRUE(identical(intersect(one, rays.view()), intersect(all, rays.view())));
+}
+
+// Past the layout's 32-bit indices the build fails with an Error, in release builds too:
+// checked with a limit lowered to reach it.
+TEST(OctreeLimits, PastTheIndexLimitTheBuildFailsWithAnError) {
+  const Mesh mesh = random_soup(2000, 32).mesh();
+  OctreeConfig config;
+  config.max_indices = 300;
+  try {
+    (void)build_octree(make_triangles(mesh), config);
+    ADD_FAILURE() << "a tree past its index limit was built";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ErrorCode::unsupported);
+    EXPECT_NE(std::string(e.what()).find("octree"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

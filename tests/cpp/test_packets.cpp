@@ -106,19 +106,24 @@ TEST_P(Packets, CoherentRaysMatchNaiveWithAndWithoutPackets) {
   for (const CoherentCase& c : cases()) {
     SCOPED_TRACE(c.name);
     const Mesh mesh = c.scene.mesh();
+    // naive's answers once per ray set, for every leaf size (naive is most of the time here)
     const Accel naive = Accel::build(mesh, {"naive"});
+    std::vector<Hits> expected;
+    std::vector<std::vector<std::uint8_t>> blocked;
+    for (const Rays& set : c.ray_sets) {
+      expected.push_back(intersect(naive, set.view()));
+      blocked.push_back(occluded(naive, set.view()));
+    }
     for (std::uint32_t leaf : {1u, 4u, 13u}) {
       SCOPED_TRACE("max_leaf_size " + std::to_string(leaf));
       const Accel on = build(mesh, true, leaf), off = build(mesh, false, leaf);
       for (std::size_t k = 0; k < c.ray_sets.size(); ++k) {
         SCOPED_TRACE("ray set " + std::to_string(k));
         const RayBatchView rays = c.ray_sets[k].view();
-        const Hits expected = intersect(naive, rays);
-        EXPECT_TRUE(hits_match(mesh, rays, expected, intersect(on, rays)));
-        EXPECT_TRUE(hits_match(mesh, rays, expected, intersect(off, rays)));
-        const auto blocked = occluded(naive, rays);
-        EXPECT_EQ(occluded(on, rays), blocked);
-        EXPECT_EQ(occluded(off, rays), blocked);
+        EXPECT_TRUE(hits_match(mesh, rays, expected[k], intersect(on, rays)));
+        EXPECT_TRUE(hits_match(mesh, rays, expected[k], intersect(off, rays)));
+        EXPECT_EQ(occluded(on, rays), blocked[k]);
+        EXPECT_EQ(occluded(off, rays), blocked[k]);
       }
     }
   }

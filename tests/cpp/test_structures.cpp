@@ -248,9 +248,13 @@ TEST(SharedScenes, EveryStructureMatchesNaiveOnBunny) { check_shared_scene("bunn
 TEST(SharedScenes, EveryStructureMatchesNaiveOnSibenik) {
   check_shared_scene("sibenik.ply", 3000);
 }
+// Not in unoptimised or sanitizer builds: there its builds alone took minutes, and bunny and
+// Sibenik take the same code paths.
+#ifndef HITSCAN_TEST_SLOW_BUILD
 TEST(SharedScenes, EveryStructureMatchesNaiveOnCrytekSponza) {
   check_shared_scene("crytek_sponza.ply", 1500);
 }
+#endif
 
 TEST(SharedScenes, LoaderReadsTheManifestCounts) {
   const auto bunny = shared_scene_path("bunny.ply");

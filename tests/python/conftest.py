@@ -15,8 +15,12 @@ SCENE_FILES = ["bunny.ply", "sibenik.ply", "crytek_sponza.ply"]
 
 
 def shared_scene(name: str) -> Path:
+    """The path of a shared scene; skips when absent, but fails in CI (CI=true), where the
+    scenes are always there and a skip would hide the tests that need them."""
     path = SHARED_SCENES / name
     if not path.is_file():
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"CI=true but shared scene {name} is not at {SHARED_SCENES}")
         pytest.skip(f"shared scene {name} not present at {SHARED_SCENES}")
     return path
 

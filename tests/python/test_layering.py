@@ -43,8 +43,9 @@ def test_src_modules_respect_the_dependency_rule():
 
 def test_public_headers_and_bindings_include_only_public_headers():
     paths = list((ROOT / "include").rglob("*.hpp")) + list((ROOT / "python" / "bindings").glob("*"))
+    bindings_own = {p.name for p in (ROOT / "python" / "bindings").glob("*.hpp")}
     bad = [f"{p.relative_to(ROOT)} includes {inc}" for p in paths for inc in includes(p)
-           if not (inc.startswith("hitscan/") or inc == "bindings.hpp")]
+           if not (inc.startswith("hitscan/") or inc in bindings_own)]
     assert not bad, "\n".join(bad)
 
 

@@ -1,0 +1,194 @@
+// Stopping long calls (Interrupt, hitscan/options.hpp): a query or a build stops within a
+// fraction of a second of its stop flag being set from another thread or of its poll
+// callback saying so, throws Error(interrupted), and leaves the structure usable; the poll
+// runs only on the calling thread. The thread pool withdraws the helpers a call no longer
+// needs, and reads cgroup CPU quotas.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "expect_hits.hpp"
+#include "hitscan/accel.hpp"
+#include "hitscan/error.hpp"
+#include "builders/binned_sah.hpp"
+#include "builders/prim_ref.hpp"
+#include "optimize/reinsertion.hpp"
+#include "parallel/thread_pool.hpp"
+#include "scenes.hpp"
+
+namespace hitscan::test {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t) {
+  return std::chrono::duration<double>(Clock::now() - t).count();
+}
+
+// Runs call() with `interrupt` stopped from another thread after `delay`; returns the
+// seconds from the stop to the Error(interrupted) that call() must throw.
+template <typename Call>
+double seconds_to_stop(Interrupt& interrupt, std::chrono::milliseconds delay, Call call) {
+  Clock::time_point stopped_at{};
+  std::thread stopper([&] {
+    std::this_thread::sleep_for(delay);
+    stopped_at = Clock::now();
+    interrupt.stop = true;
+  });
+  bool threw = false;
+  try {
+    call();
+  } catch (const Error& e) {
+    threw = e.code() == ErrorCode::interrupted;
+    EXPECT_NE(std::string(e.what()).find("interrupted"), std::string::npos) << e.what();
+  }
+  stopper.join();
+  EXPECT_TRUE(threw) << "the call finished before it was stopped, or threw something else";
+  return seconds_since(stopped_at);
+}
+
+// Enough rays that a query takes seconds (the stop comes after 100 ms).
+Rays many_rays(const Scene& scene, std::size_t copies) {
+  const Rays base = random_rays(scene, 20000, 7);
+  Rays out;
+  for (std::size_t c = 0; c < copies; ++c) out.append(base);
+  return out;
+}
+
+TEST(Interrupt, QueryStopsSoonAfterTheFlagOnAnyThreadCount) {
+  const Scene scene = random_soup(20000, 3);
+  const Accel accel = Accel::build(scene.mesh(), {"bvh8"});
+  const Rays rays = many_rays(scene, slow_build ? 20 : 400);  // 0.4M / 8M rays
+  for (unsigned threads : {1u, 0u}) {
+    SCOPED_TRACE("threads " + std::to_string(threads));
+    Interrupt interrupt;
+    Hits hits(rays.size());
+    const double late = seconds_to_stop(interrupt, std::chrono::milliseconds(100), [&] {
+      accel.intersect(rays.view(), hits.view(), {threads, &interrupt});
+    });
+    EXPECT_LT(late, 0.5);
+    // Still usable, with the same answers as an uninterrupted query.
+    const Rays few = random_rays(scene, 500, 9);
+    EXPECT_TRUE(identical(intersect(accel, few.view()),
+                          intersect(Accel::build(scene.mesh(), {"bvh8"}), few.view())));
+  }
+}
+
+TEST(Interrupt, PollRunsOnTheCallingThreadOnly) {
+  const Scene scene = random_soup(20000, 3);
+  const Accel accel = Accel::build(scene.mesh(), {"bvh2.binned"});
+  const Rays rays = many_rays(scene, slow_build ? 20 : 200);
+  Interrupt interrupt;
+  const std::thread::id caller = std::this_thread::get_id();
+  std::atomic<int> polls{0}, elsewhere{0};
+  const Clock::time_point start = Clock::now();
+  interrupt.poll = [&] {
+    ++polls;
+    if (std::this_thread::get_id() != caller) ++elsewhere;
+    return seconds_since(start) > 0.1;
+  };
+  std::vector<std::uint8_t> out(rays.size());
+  EXPECT_THROW(accel.occluded(rays.view(), out.data(), {0, &interrupt}), Error);
+  EXPECT_LT(seconds_since(start), 0.6);
+  EXPECT_GE(polls.load(), 2);
+  EXPECT_EQ(elsewhere.load(), 0);
+  // A poll that never asks to stop lets the query finish with the uninterrupted answers.
+  interrupt.stop = false;
+  interrupt.poll = [] { return false; };
+  const Rays few = random_rays(scene, 2000, 9);
+  std::vector<std::uint8_t> polled(few.size());
+  accel.occluded(few.view(), polled.data(), {0, &interrupt});
+  EXPECT_EQ(polled, occluded(accel, few.view()));
+}
+
+TEST(Interrupt, StoppedBeforeTheCallThrowsAtOnceAndWritesLittle) {
+  const Scene scene = random_soup(2000, 3);
+  const Accel accel = Accel::build(scene.mesh(), {"bvh8"});
+  const Rays rays = random_rays(scene, 100000, 5);
+  Interrupt interrupt;
+  interrupt.stop = true;
+  Hits hits(rays.size());
+  EXPECT_THROW(accel.intersect(rays.view(), hits.view(), {1, &interrupt}), Error);
+  std::size_t written = 0;
+  for (std::size_t i = 0; i < rays.size(); ++i) written += hits.prim[i] != -2;
+  EXPECT_EQ(written, 0u);
+}
+
+// Every long builder checks: the binned SAH, SBVH, the kd-tree, the median and full-sweep
+// builders (and, below, reinsertion).
+TEST(Interrupt, BuildsStopSoonAfterTheFlag) {
+  const Scene scene = random_soup(slow_build ? 30000 : 200000, 4, 0.05f);
+  const Mesh mesh = scene.mesh();
+  for (const char* structure :
+       {"bvh2.binned", "bvh2.sbvh", "kdtree.sah", "bvh2.median", "bvh2.sweep", "bvh8"}) {
+    SCOPED_TRACE(structure);
+    Interrupt interrupt;
+    BuildOptions options;
+    options.structure = structure;
+    options.interrupt = &interrupt;
+    // Stopped right away: each builder checks at its first large node, after the set-up it
+    // cannot interrupt (the kd-tree's and the full sweep's sorts: ~0.2 s here).
+    const double late = seconds_to_stop(interrupt, std::chrono::milliseconds(0), [&] {
+      (void)Accel::build(mesh, options);
+    });
+    EXPECT_LT(late, 1.0);
+  }
+}
+
+// bvh2.optimized stops in its first builder above when stopped at once; here the reinsertion
+// itself, on a finished tree.
+TEST(Interrupt, ReinsertionStops) {
+  const Scene scene = random_soup(20000, 4, 0.05f);
+  std::vector<PrimRef> refs = make_prim_refs(scene.mesh());
+  const Bvh2 bvh = build_binned_sah(refs, {}, ThreadPool::global());
+  Interrupt interrupt;
+  interrupt.stop = true;
+  ReinsertionConfig config;
+  config.interrupt = &interrupt;
+  EXPECT_THROW((void)optimize_reinsertion(bvh, config, ThreadPool::global()), Error);
+  interrupt.stop = false;  // the same config, not stopped: runs to the end
+  EXPECT_NO_THROW((void)optimize_reinsertion(bvh, config, ThreadPool::global()));
+}
+
+TEST(ThreadPool, CallsWithdrawTheHelpersTheyNoLongerNeed) {
+  ThreadPool pool(1);
+  std::atomic<bool> release{false};
+  std::atomic<int> spinning{0};
+  // The only worker is held busy, so every helper request of the calls below stays queued
+  // unless its call withdraws it.
+  std::thread blocker([&] {
+    pool.parallel_for(2, 1, 2, [&](std::size_t, std::size_t) {
+      ++spinning;
+      while (!release.load()) std::this_thread::yield();
+    });
+  });
+  while (spinning.load() < 2) std::this_thread::yield();
+  for (int k = 0; k < 100; ++k) {
+    std::atomic<int> sum{0};
+    pool.parallel_for(64, 1, 2, [&](std::size_t b, std::size_t e) { sum += int(e - b); });
+    EXPECT_EQ(sum.load(), 64);
+    TaskGroup group(pool, 2);
+    group.fork_join([] {}, [] {});
+  }
+  EXPECT_EQ(pool.queued(), 0u);
+  release = true;
+  blocker.join();
+}
+
+TEST(ThreadPool, ReadsCgroupCpuQuotas) {
+  EXPECT_EQ(cpus_of_cpu_max("max 100000"), 0u);
+  EXPECT_EQ(cpus_of_cpu_max("200000 100000"), 2u);
+  EXPECT_EQ(cpus_of_cpu_max("250000 100000"), 3u);  // rounded up
+  EXPECT_EQ(cpus_of_cpu_max("50000 100000"), 1u);
+  EXPECT_EQ(cpus_of_cpu_max("-1 100000"), 0u);  // cgroup v1: no quota
+  EXPECT_EQ(cpus_of_cpu_max(""), 0u);
+  EXPECT_EQ(cpus_of_cpu_max("garbage"), 0u);
+  EXPECT_GE(resolve_threads(0), 1u);
+}
+
+}  // namespace
+}  // namespace hitscan::test
