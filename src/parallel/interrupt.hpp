@@ -39,11 +39,7 @@ class InterruptCheck {
 
   /// Throws Error(ErrorCode::interrupted) when stopped().
   void check() const {
-    if (stopped()) throw_interrupted();
-  }
-
-  [[noreturn]] void throw_interrupted() const {
-    throw Error(ErrorCode::interrupted, std::string(where_) + ": interrupted");
+    if (stopped()) throw Error(ErrorCode::interrupted, std::string(where_) + ": interrupted");
   }
 
  private:

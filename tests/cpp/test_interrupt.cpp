@@ -1,8 +1,7 @@
 // Stopping long calls (Interrupt, hitscan/options.hpp): a query or a build stops within a
 // fraction of a second of its stop flag being set from another thread or of its poll
 // callback saying so, throws Error(interrupted), and leaves the structure usable; the poll
-// runs only on the calling thread. The thread pool withdraws the helpers a call no longer
-// needs, and reads cgroup CPU quotas.
+// runs only on the calling thread.
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -152,42 +151,6 @@ TEST(Interrupt, ReinsertionStops) {
   EXPECT_THROW((void)optimize_reinsertion(bvh, config, ThreadPool::global()), Error);
   interrupt.stop = false;  // the same config, not stopped: runs to the end
   EXPECT_NO_THROW((void)optimize_reinsertion(bvh, config, ThreadPool::global()));
-}
-
-TEST(ThreadPool, CallsWithdrawTheHelpersTheyNoLongerNeed) {
-  ThreadPool pool(1);
-  std::atomic<bool> release{false};
-  std::atomic<int> spinning{0};
-  // The only worker is held busy, so every helper request of the calls below stays queued
-  // unless its call withdraws it.
-  std::thread blocker([&] {
-    pool.parallel_for(2, 1, 2, [&](std::size_t, std::size_t) {
-      ++spinning;
-      while (!release.load()) std::this_thread::yield();
-    });
-  });
-  while (spinning.load() < 2) std::this_thread::yield();
-  for (int k = 0; k < 100; ++k) {
-    std::atomic<int> sum{0};
-    pool.parallel_for(64, 1, 2, [&](std::size_t b, std::size_t e) { sum += int(e - b); });
-    EXPECT_EQ(sum.load(), 64);
-    TaskGroup group(pool, 2);
-    group.fork_join([] {}, [] {});
-  }
-  EXPECT_EQ(pool.queued(), 0u);
-  release = true;
-  blocker.join();
-}
-
-TEST(ThreadPool, ReadsCgroupCpuQuotas) {
-  EXPECT_EQ(cpus_of_cpu_max("max 100000"), 0u);
-  EXPECT_EQ(cpus_of_cpu_max("200000 100000"), 2u);
-  EXPECT_EQ(cpus_of_cpu_max("250000 100000"), 3u);  // rounded up
-  EXPECT_EQ(cpus_of_cpu_max("50000 100000"), 1u);
-  EXPECT_EQ(cpus_of_cpu_max("-1 100000"), 0u);  // cgroup v1: no quota
-  EXPECT_EQ(cpus_of_cpu_max(""), 0u);
-  EXPECT_EQ(cpus_of_cpu_max("garbage"), 0u);
-  EXPECT_GE(resolve_threads(0), 1u);
 }
 
 }  // namespace

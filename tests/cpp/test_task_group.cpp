@@ -1,7 +1,8 @@
 // TaskGroup (parallel/thread_pool.hpp), the fork-join of the recursive builders: every task
 // runs exactly once whatever the thread count, joins wait for their tasks, nested forks and
 // unequal halves finish, exceptions reach the joining caller, and a group on a pool whose
-// workers are all busy still completes on the caller alone.
+// workers are all busy still completes on the caller alone. The pool itself: calls withdraw
+// the helpers they no longer need, and its size honours cgroup CPU quotas.
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -103,26 +104,60 @@ TEST(TaskGroup, ExceptionsReachTheJoin) {
   }
 }
 
+// Holds the only worker of a one-worker pool (and a thread of its own) with a job that spins
+// until destroyed: every worker request made meanwhile waits in the queue.
+class BusyWorker {
+ public:
+  explicit BusyWorker(ThreadPool& pool)
+      : blocker_([this, &pool] {
+          pool.parallel_for(2, 1, 2, [this](std::size_t, std::size_t) {
+            ++spinning_;
+            while (!release_.load()) std::this_thread::yield();
+          });
+        }) {
+    while (spinning_.load() < 2) std::this_thread::yield();
+  }
+  ~BusyWorker() {
+    release_ = true;
+    blocker_.join();
+  }
+
+ private:
+  std::atomic<bool> release_{false};
+  std::atomic<int> spinning_{0};
+  std::thread blocker_;  // last: started once the flags exist
+};
+
 TEST(TaskGroup, FinishesWhenThePoolIsBusy) {
   ThreadPool pool(1);
-  std::atomic<bool> release{false};
-  std::atomic<int> spinning{0};
-  // Occupy the only worker (and a thread of our own) with a job that holds them until the
-  // group has finished: the group's worker request waits in the queue all along.
-  std::thread blocker([&] {
-    pool.parallel_for(2, 1, 2, [&](std::size_t, std::size_t) {
-      ++spinning;
-      while (!release.load()) std::this_thread::yield();
-    });
-  });
-  while (spinning.load() < 2) std::this_thread::yield();
-  {
-    TaskGroup g(pool, 2);
-    std::atomic<int> calls{0};
-    EXPECT_EQ(forked_sum(g, 0, 2000, calls), 1999000u);
+  const BusyWorker busy(pool);
+  TaskGroup g(pool, 2);
+  std::atomic<int> calls{0};
+  EXPECT_EQ(forked_sum(g, 0, 2000, calls), 1999000u);
+}
+
+TEST(ThreadPool, CallsWithdrawTheHelpersTheyNoLongerNeed) {
+  ThreadPool pool(1);
+  const BusyWorker busy(pool);  // every helper request below stays queued unless withdrawn
+  for (int k = 0; k < 100; ++k) {
+    std::atomic<int> sum{0};
+    pool.parallel_for(64, 1, 2, [&](std::size_t b, std::size_t e) { sum += int(e - b); });
+    EXPECT_EQ(sum.load(), 64);
+    TaskGroup group(pool, 2);
+    group.fork_join([] {}, [] {});
   }
-  release = true;
-  blocker.join();
+  EXPECT_EQ(pool.queued(), 0u);
+}
+
+TEST(ThreadPool, ReadsCgroupCpuQuotas) {
+  EXPECT_EQ(cpus_of_cpu_max("max 100000"), 0u);
+  EXPECT_EQ(cpus_of_cpu_max("200000 100000"), 2u);
+  EXPECT_EQ(cpus_of_cpu_max("250000 100000"), 3u);  // rounded up
+  EXPECT_EQ(cpus_of_cpu_max("50000 100000"), 1u);
+  EXPECT_EQ(cpus_of_cpu_max("-1 100000"), 0u);  // cgroup v1: no quota
+  EXPECT_EQ(cpus_of_cpu_max(""), 0u);
+  EXPECT_EQ(cpus_of_cpu_max("garbage"), 0u);
+  EXPECT_GE(resolve_threads(0), 1u);
 }
 
 }  // namespace
