@@ -19,6 +19,11 @@ option(HITSCAN_BUILD_BENCH "Build the C++ benchmarks" ${PROJECT_IS_TOP_LEVEL})
 option(HITSCAN_BUILD_EXAMPLES "Build the examples" ${PROJECT_IS_TOP_LEVEL})
 option(HITSCAN_BUILD_PYTHON "Build the Python extension (set by scikit-build-core)" OFF)
 option(HITSCAN_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(HITSCAN_TSAN "Build with ThreadSanitizer; the C++ suite is then the concurrency tests" OFF)
+if(HITSCAN_SANITIZE AND HITSCAN_TSAN)
+  message(FATAL_ERROR "HITSCAN_SANITIZE and HITSCAN_TSAN exclude each other (one sanitizer "
+                      "runtime per build)")
+endif()
 set(HITSCAN_CUDA AUTO CACHE STRING
     "CUDA structures (cuda.*): AUTO builds them when nvcc is found, ON requires nvcc, OFF never")
 set_property(CACHE HITSCAN_CUDA PROPERTY STRINGS AUTO ON OFF)
@@ -31,6 +36,10 @@ if(HITSCAN_SANITIZE)
                       $<$<COMPILE_LANGUAGE:CXX>:-fno-omit-frame-pointer>
                       $<$<COMPILE_LANGUAGE:CXX>:-fno-sanitize-recover=all>)
   add_link_options(-fsanitize=address,undefined)
+elseif(HITSCAN_TSAN)
+  add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-fsanitize=thread>
+                      $<$<COMPILE_LANGUAGE:CXX>:-fno-omit-frame-pointer>)
+  add_link_options(-fsanitize=thread)
 endif()
 
 add_subdirectory(src)

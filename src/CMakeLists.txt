@@ -52,7 +52,7 @@ set_source_files_properties(traversal/wide_scalar.cpp traversal/wide_sse4.cpp
 # there without the sanitizers: instrumented, it took over 12 minutes of CPU at -O1 and ran
 # 10x slower than the others at -O0; every line of it is the SIMD kernels' template code,
 # which are instrumented.
-if(HITSCAN_SANITIZE)
+if(HITSCAN_SANITIZE OR HITSCAN_TSAN)
   target_compile_options(hitscan PRIVATE $<$<AND:$<CONFIG:Debug>,$<COMPILE_LANGUAGE:CXX>>:-O1>)
   set_property(SOURCE traversal/wide_scalar.cpp APPEND PROPERTY COMPILE_OPTIONS
     -fno-sanitize=all)

@@ -73,8 +73,11 @@ class Accel {
   /// Any hit in (tmin, tmax): out[i] = 1 when ray i is blocked. Stops at the first hit found.
   void occluded(const RayBatchView& rays, std::uint8_t* out, const QueryOptions& options = {}) const;
   /// out[i] = 1 when the open segment p[i]..q[i] is unobstructed. p and q are count rows of
-  /// 3 floats. eps trims that fraction of the segment at each end (for points lying on a
-  /// surface); pairs with p == q are visible.
+  /// 3 floats. Each end is trimmed by eps times the magnitude of the coordinates there (the
+  /// largest |coordinate| of that point and of the scene's box), so that points lying on a
+  /// surface do not shadow themselves at any scale (1e-6: 8 to 17 float spacings); pairs
+  /// closer than the two trims, and pairs with p == q, are visible. eps = 0 tests the whole
+  /// open segment.
   void visible(const float* p, const float* q, std::size_t count, float eps, std::uint8_t* out,
                const QueryOptions& options = {}) const;
 

@@ -326,17 +326,20 @@ class Scene:
                              counters.arrays() if stats else None)
         return (out, counters) if stats else out
 
-    def visible(self, p: Any, q: Any, *, eps: float = 1e-4, threads: int | None = None) -> np.ndarray:
+    def visible(self, p: Any, q: Any, *, eps: float = 1e-6, threads: int | None = None) -> np.ndarray:
         """(N,) bool: True where the open segment from p[i] to q[i] is unobstructed.
 
-        eps trims that fraction of the segment at both ends, so that points lying on a
-        surface do not occlude themselves; eps=0 tests the whole open segment.
+        Each end is trimmed by eps times the magnitude of the coordinates there (the largest
+        |coordinate| of that point and of the scene's box), so that points lying on a surface
+        do not occlude themselves at any scale: 1e-6 is 8 to 17 float32 spacings, 0.1 mm at
+        coordinates of 100, whatever the segment's length. Segments shorter than their two
+        trims are visible; eps=0 tests the whole open segment.
         """
         where = "visible()"
         pp = _ray_rows(where, "p", p)
         qq = _ray_rows(where, "q", q, len(pp))
-        if not isinstance(eps, numbers.Real) or not 0.0 <= float(eps) < 0.5:
-            raise HitscanError(f"{where}: eps = {eps!r}; expected 0 <= eps < 0.5")
+        if not isinstance(eps, numbers.Real) or not 0.0 <= float(eps) < 1.0:
+            raise HitscanError(f"{where}: eps = {eps!r}; expected 0 <= eps < 1")
         out = np.empty(len(pp), np.bool_)
         self._accel.visible(pp, qq, float(eps), out, self._query_threads(where, threads))
         return out

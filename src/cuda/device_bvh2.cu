@@ -72,6 +72,7 @@ struct KernelArgs {
   HitBatchView hits;             // ClosestHit
   std::uint8_t* out;             // AnyHit
   const std::uint32_t* order;    // sorted ray order, or null
+  Aabb bounds;                   // the root's box, for the box tests' slack
   std::uint32_t count;
   std::uint32_t* next;           // persistent threads: the next unclaimed ray
 };
@@ -86,6 +87,7 @@ __device__ __forceinline__ void trace_ray(const KernelArgs& a, std::uint32_t i) 
   q.dir = {d[0], d[1], d[2]};
   q.tmin = a.rays.tmin[j * a.rays.tmin_stride];
   q.tmax = a.rays.tmax[j * a.rays.tmax_stride];
+  q.slack = box_slack(q.org, q.dir, a.bounds);
   const BoxRay br = BoxRay::make(q.org, q.dir);
   const WatertightRay wr = WatertightRay::make(q.org, q.dir);
   NoCounters counters;
@@ -230,6 +232,7 @@ void DeviceBvh2::Impl::run(const RayBatchView& rays, const HitBatchView& hits, s
   a.hits = hits;
   a.out = out;
   a.count = n;
+  a.bounds = bounds;
   if (config.sort_rays) {
     reserve(keys_in, n * sizeof(std::uint64_t));
     reserve(keys_out, n * sizeof(std::uint64_t));

@@ -132,12 +132,23 @@ void Accel::occluded_counted(const RayBatchView& rays, std::uint8_t* out,
 
 void Accel::visible(const float* p, const float* q, std::size_t count, float eps, std::uint8_t* out,
                     const QueryOptions& options) const {
-  if (!(eps >= 0.0f && eps < 0.5f))
+  if (!(eps >= 0.0f && eps < 1.0f))
     throw Error(ErrorCode::invalid_option,
-                "visible(): eps = " + format_number(eps) + "; expected 0 <= eps < 0.5");
-  // The segment p + t (q - p), t in (eps, 1 - eps). Coincident pairs see each other: they get
-  // an empty interval, which no triangle can occlude.
-  std::vector<float> directions(3 * count), tmax(count);
+                "visible(): eps = " + format_number(eps) + "; expected 0 <= eps < 1");
+  // Each end of the segment p + t (q - p) is trimmed by eps times the magnitude of the
+  // coordinates there (the largest of the point's and of the scene box's): a point computed
+  // on a surface is off it by a few float spacings of those coordinates, whatever the
+  // segment's length. Coincident pairs, and segments shorter than both trims, see each
+  // other: they get an empty interval, which no triangle can occlude.
+  const Vec3f lo = impl_->mesh.bounds_min(), hi = impl_->mesh.bounds_max();
+  const float scene = std::max({std::abs(lo.x), std::abs(lo.y), std::abs(lo.z), std::abs(hi.x),
+                                std::abs(hi.y), std::abs(hi.z)});
+  const double scene_magnitude = std::isfinite(scene) ? scene : 0.0;
+  const auto magnitude = [&](const float* x) {
+    return std::max({double(std::abs(x[0])), double(std::abs(x[1])), double(std::abs(x[2])),
+                     scene_magnitude});
+  };
+  std::vector<float> directions(3 * count), tmin(count), tmax(count);
   for (std::size_t i = 0; i < count; ++i) {
     for (int k = 0; k < 3; ++k) {
       if (!std::isfinite(p[3 * i + k]) || !std::isfinite(q[3 * i + k]))
@@ -157,11 +168,18 @@ void Accel::visible(const float* p, const float* q, std::size_t count, float eps
                       " overflows float32; expected points less than 3.4e38 apart per axis");
     // Coincident, or closer than the shortest direction a query takes: nothing lies between.
     const float* d = directions.data() + 3 * i;
-    const bool same = largest_component(d) < min_direction_component;
-    if (same) directions[3 * i] = 1.0f;
-    tmax[i] = same ? 0.0f : 1.0f - eps;
+    if (largest_component(d) < min_direction_component) {
+      directions[3 * i] = 1.0f;
+      tmin[i] = 0.0f, tmax[i] = 0.0f;
+      continue;
+    }
+    const double length = std::sqrt(double(d[0]) * d[0] + double(d[1]) * d[1] + double(d[2]) * d[2]);
+    const double t0 = eps * magnitude(p + 3 * i) / length;
+    const double t1 = 1.0 - eps * magnitude(q + 3 * i) / length;
+    tmin[i] = t0 < t1 ? float(t0) : 0.0f;
+    tmax[i] = t0 < t1 ? float(t1) : 0.0f;
   }
-  const RayBatchView rays{p, directions.data(), &eps, 0, tmax.data(), 1, count};
+  const RayBatchView rays{p, directions.data(), tmin.data(), 1, tmax.data(), 1, count};
   occluded(rays, out, options);
   for (std::size_t i = 0; i < count; ++i) out[i] = out[i] ? 0 : 1;
 }

@@ -22,7 +22,8 @@ void trace_bvh2(const Bvh2& bvh, std::span<const Triangle> tris, const Watertigh
   const Bvh2Node* nodes = bvh.nodes.data();
   float t_root;
   counters.box();
-  if (!intersect_box(br, nodes[0].box, q.tmin, q.tmax, t_root)) return;
+  q.slack = box_slack(q.org, q.dir, nodes[0].box);
+  if (!intersect_box(br, nodes[0].box, q.box_tmin(), q.box_tmax(), t_root)) return;
   counters.node();
 
   struct Entry {
@@ -39,8 +40,9 @@ void trace_bvh2(const Bvh2& bvh, std::span<const Triangle> tris, const Watertigh
       float t_left, t_right;
       counters.box();
       counters.box();
-      const bool hit_left = intersect_box(br, nodes[left].box, q.tmin, q.tmax, t_left);
-      const bool hit_right = intersect_box(br, nodes[right].box, q.tmin, q.tmax, t_right);
+      const float t0 = q.box_tmin(), t1 = q.box_tmax();
+      const bool hit_left = intersect_box(br, nodes[left].box, t0, t1, t_left);
+      const bool hit_right = intersect_box(br, nodes[right].box, t0, t1, t_right);
       if (hit_left && hit_right) {
         counters.node();
         counters.node();
@@ -62,7 +64,7 @@ void trace_bvh2(const Bvh2& bvh, std::span<const Triangle> tris, const Watertigh
     for (;;) {
       if (top == 0) return;
       const Entry e = stack[--top];
-      if (e.t_near <= q.tmax) {
+      if (e.t_near <= q.box_tmax()) {
         current = e.node;
         break;
       }

@@ -101,8 +101,11 @@ class DacrtTracer {
     refs_.assign(refs.begin(), refs.end());
     ray_ids_.resize(rays_.size());
     std::uint32_t n = 0;
-    for (std::uint32_t i = 0; i < rays_.size(); ++i)
+    for (std::uint32_t i = 0; i < rays_.size(); ++i) {
+      RayQuery& q = rays_[i].q;
+      q.slack = box_slack(q.org, q.dir, bounds);
       if (enters(i, bounds)) ray_ids_[n++] = i;
+    }
     cell(bounds, 0, n, 0, static_cast<std::uint32_t>(refs_.size()), 0, 0);
   }
 
@@ -116,7 +119,7 @@ class DacrtTracer {
       if (r.q.found()) return false;
     counters_[i].box();
     float t_near;
-    if (!intersect_box(r.br, box, r.q.tmin, r.q.tmax, t_near)) return false;
+    if (!intersect_box(r.br, box, r.q.box_tmin(), r.q.box_tmax(), t_near)) return false;
     counters_[i].node();
     return true;
   }
@@ -224,7 +227,7 @@ class DacrtTracer {
       for (std::size_t s = 0; s < want; ++s) {
         const DacrtRay& r = rays_[ray_ids_[r0 + s * nr / want]];
         float t_near, t_far;
-        if (!intersect_box(r.br, box, r.q.tmin, r.q.tmax, t_near, t_far)) continue;
+        if (!intersect_box(r.br, box, r.q.box_tmin(), r.q.box_tmax(), t_near, t_far)) continue;
         const float a = r.q.org[axis] + r.q.dir[axis] * t_near;
         const float b = r.q.org[axis] + r.q.dir[axis] * t_far;
         sample_lo[sample_count] = std::min(a, b), sample_hi[sample_count++] = std::max(a, b);

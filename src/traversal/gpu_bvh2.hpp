@@ -97,7 +97,7 @@ HITSCAN_INLINE void trace_gpu_bvh2(const Memory& mem, const BoxRay& br, const Wa
   const auto pop = [&]() -> std::int32_t {
     while (top > 0) {
       const Entry e = stack[--top];
-      if (e.t_near <= q.tmax) return e.ref;
+      if (e.t_near <= q.box_tmax()) return e.ref;
     }
     return gpu_no_node;
   };
@@ -112,8 +112,8 @@ HITSCAN_INLINE void trace_gpu_bvh2(const Memory& mem, const BoxRay& br, const Wa
       float t0, t1;
       counters.box();
       counters.box();
-      const bool hit0 = intersect_box(br, n.box[0], q.tmin, q.tmax, t0);
-      const bool hit1 = intersect_box(br, n.box[1], q.tmin, q.tmax, t1);
+      const bool hit0 = intersect_box(br, n.box[0], q.box_tmin(), q.box_tmax(), t0);
+      const bool hit1 = intersect_box(br, n.box[1], q.box_tmin(), q.box_tmax(), t1);
       if (hit0 && hit1) {
         counters.node();
         counters.node();
@@ -158,6 +158,7 @@ void trace_gpu_bvh2_host(const GpuBvh2& bvh, RayQuery& q, const Vote& vote, Coun
   const GpuBvh2HostMemory mem{bvh.nodes.data(), bvh.tris.data()};
   const BoxRay br = BoxRay::make(q.org, q.dir);
   const WatertightRay wr = WatertightRay::make(q.org, q.dir);
+  q.slack = box_slack(q.org, q.dir, bvh.bounds);
   if constexpr (RuntimeAxis) {
     trace_gpu_bvh2<Policy, Speculative, gpu_runtime_axis>(mem, br, permute_axes(wr), wr.kz, q,
                                                           vote, counters);

@@ -2,9 +2,12 @@
 // ClosestHit keeps shrinking tmax to the nearest hit; AnyHit stops at the first hit found.
 #pragma once
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <limits>
 
+#include "geometry/aabb.hpp"
 #include "geometry/triangle.hpp"
 
 namespace hitscan {
@@ -30,14 +33,42 @@ struct RayCounters {
   HITSCAN_INLINE void triangle() { ++triangles; }
 };
 
-/// One ray's query state: the open interval, and the best hit found so far.
+/// The box tests' reach beyond the interval, as a share of the scene's extent seen from the
+/// ray's origin (see box_slack). 2^-12 covers a triangle's rounding in t for rays meeting it
+/// more than 0.015 degrees off its plane, and costs no measurable work: a box within 0.025% of
+/// the scene's size behind the closest hit is rarely entered.
+inline constexpr float box_slack_share = 0x1p-12f;
+
+/// How far beyond (tmin, tmax), in units of t, the box tests of a ray must reach so that no box
+/// is culled whose triangle the watertight test hits inside the interval. A triangle's float t
+/// is computed from its vertices' coordinates relative to the origin, so it carries an absolute
+/// error of a few ulps of those coordinates (more for rays close to the triangle's plane),
+/// while a box's entry and exit carry errors relative to themselves: on a flat (axis-aligned)
+/// triangle, the entry of its own box can lie ulps beyond its t. Testing boxes against exactly
+/// [tmin, tmax] then lost hits just below tmax, and of two coplanar faces kept the farther.
+/// The slack is box_slack_share of the largest coordinate distance from the origin to the
+/// scene's box, divided by the direction's largest component (t's units along that axis).
+HITSCAN_INLINE float box_slack(Vec3f org, Vec3f dir, const Aabb& scene) {
+  const Vec3f lo = scene.lo - org, hi = scene.hi - org;
+  const float reach = std::max({std::abs(lo.x), std::abs(lo.y), std::abs(lo.z), std::abs(hi.x),
+                                std::abs(hi.y), std::abs(hi.z)});
+  const float d = std::max({std::abs(dir.x), std::abs(dir.y), std::abs(dir.z)});
+  return reach / d * box_slack_share;
+}
+
+/// One ray's query state: the open interval, and the best hit found so far. Triangles are
+/// accepted in (tmin, tmax) exactly; boxes are tested against [box_tmin(), box_tmax()], the
+/// interval widened by slack (box_slack), which each kernel sets for its scene's box.
 struct RayQuery {
   Vec3f org, dir;
   float tmin, tmax;  // tmax shrinks to the closest hit found so far
+  float slack = 0.0f;
   TriangleHit hit{std::numeric_limits<float>::infinity(), 0.0f, 0.0f};
   std::uint32_t prim = std::numeric_limits<std::uint32_t>::max();
 
   bool found() const { return prim != std::numeric_limits<std::uint32_t>::max(); }
+  HITSCAN_INLINE float box_tmin() const { return tmin - slack; }
+  HITSCAN_INLINE float box_tmax() const { return tmax + slack; }
 };
 
 /// Tests one triangle and records the hit; returns true when the policy says stop.

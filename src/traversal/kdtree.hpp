@@ -61,7 +61,8 @@ void trace_kdtree(const KdTree& tree, std::span<const Triangle> tris, const Wate
   const BoxRay br = BoxRay::make(q.org, q.dir);
   float near, far;
   counters.box();
-  if (!intersect_box(br, tree.bounds, q.tmin, q.tmax, near, far)) return;
+  q.slack = box_slack(q.org, q.dir, tree.bounds);
+  if (!intersect_box(br, tree.bounds, q.box_tmin(), q.box_tmax(), near, far)) return;
   near *= kd_detail::widen_down;  // near >= tmin >= 0
   const float tol = (kd_detail::magnitude(q.org) +
                      std::max(kd_detail::magnitude(tree.bounds.lo),
@@ -95,8 +96,8 @@ void trace_kdtree(const KdTree& tree, std::span<const Triangle> tris, const Wate
         l0 = t_above > near ? t_above : near, l1 = far;
         r0 = near, r1 = t_below < far ? t_below : far;
       }
-      const bool enter_left = l0 <= l1 && l0 <= q.tmax;
-      const bool enter_right = r0 <= r1 && r0 <= q.tmax;
+      const bool enter_left = l0 <= l1 && l0 <= q.box_tmax();
+      const bool enter_right = r0 <= r1 && r0 <= q.box_tmax();
       if (enter_left && enter_right) {
         HITSCAN_ASSERT(top < kdtree_max_depth);
         if (!br.negative[axis]) {
@@ -124,7 +125,7 @@ void trace_kdtree(const KdTree& tree, std::span<const Triangle> tris, const Wate
     for (;;) {
       if (top == 0) return;
       const Entry& e = stack[--top];
-      if (e.near <= q.tmax) {
+      if (e.near <= q.box_tmax()) {
         current = e.node, near = e.near, far = e.far;
         break;
       }

@@ -127,7 +127,8 @@ void trace_octree(const Octree& tree, std::span<const Triangle> tris, const Wate
     current.t_entry = std::max(current.t_entry, t0);
     current.t_exit = std::min(current.t_exit, t1);
   }
-  if (!overlaps(current.t_entry, current.t_exit, q.tmin, q.tmax)) return;
+  q.slack = box_slack(q.org, q.dir, tree.root);
+  if (!overlaps(current.t_entry, current.t_exit, q.box_tmin(), q.box_tmax())) return;
   counters.node();
 
   Mailbox& tested = mailbox;
@@ -143,7 +144,7 @@ void trace_octree(const Octree& tree, std::span<const Triangle> tris, const Wate
         if (tested.seen(id)) continue;
         if (test_triangle<Policy, KZ>(wr, tris[k], id, q, counters)) return;
       }
-      if (q.found() && q.tmax <= current.t_exit) return;
+      if (q.found() && q.box_tmax() <= current.t_exit) return;
     } else {
       const Aabb& cell = current.cell;
       float t0[3], tm[3], t1[3];
@@ -173,7 +174,7 @@ void trace_octree(const Octree& tree, std::span<const Triangle> tris, const Wate
           if (e < leave) leave = e, exit_axis = j;
         }
         const unsigned c = child ^ r.negative;  // back from the mirrored ray to the cell
-        if ((n.mask() >> c & 1) && overlaps(enter, leave, q.tmin, q.tmax))
+        if ((n.mask() >> c & 1) && overlaps(enter, leave, q.box_tmin(), q.box_tmax()))
           crossed[count++] = {n.child(int(c)), enter, leave, octree_child_box(cell, int(c))};
         // The next child is across the exit plane: done when that is the cell's far side.
         if ((child >> exit_axis & 1) || leave == inf) break;
@@ -186,7 +187,7 @@ void trace_octree(const Octree& tree, std::span<const Triangle> tris, const Wate
     for (;;) {
       if (top == 0) return;
       current = stack[--top];
-      if (overlaps(current.t_entry, current.t_exit, q.tmin, q.tmax)) break;
+      if (overlaps(current.t_entry, current.t_exit, q.box_tmin(), q.box_tmax())) break;
     }
     counters.box();
     counters.node();

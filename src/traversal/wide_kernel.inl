@@ -140,7 +140,7 @@ HITSCAN_INLINE void trace_wide_from(const BvhN<N>& bvh, const WatertightRay& wr,
         for (int k = 0; k < N; ++k)
           if (node.used(k)) counters.box();
       Vec<N> t_near;
-      unsigned hit = intersect_children(node, br, q.tmin, q.tmax, t_near);
+      unsigned hit = intersect_children(node, br, q.box_tmin(), q.box_tmax(), t_near);
       if (hit) {
         alignas(32) float ts[N];
         t_near.store(ts);
@@ -185,7 +185,7 @@ HITSCAN_INLINE void trace_wide_from(const BvhN<N>& bvh, const WatertightRay& wr,
     for (;;) {
       if (top == 0) return;
       current = stack[--top];
-      if (current.t_near <= q.tmax) break;
+      if (current.t_near <= q.box_tmax()) break;
     }
   }
 }
@@ -197,7 +197,8 @@ HITSCAN_INLINE void trace_wide(const BvhN<N>& bvh, RayQuery& q, Counters& counte
   float t_root;
   counters.box();
   const BoxRay br = BoxRay::make(q.org, q.dir);
-  if (!intersect_box(br, bvh.root_box, q.tmin, q.tmax, t_root)) return;
+  q.slack = box_slack(q.org, q.dir, bvh.root_box);
+  if (!intersect_box(br, bvh.root_box, q.box_tmin(), q.box_tmax(), t_root)) return;
   const WatertightRay wr = WatertightRay::make(q.org, q.dir);
   with_dominant_axis(wr, [&]<int KZ>() {
     trace_wide_from<Policy, KZ>(bvh, wr, WideBoxRay<N>::make(br), WideTriangleRay::make(wr), q,

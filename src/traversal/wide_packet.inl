@@ -30,7 +30,7 @@ HITSCAN_INLINE void count_lanes(Counters* counters, unsigned mask, void (Counter
 /// no branch on the dominant axis). Rays that miss the root box then cost almost nothing.
 struct alignas(64) PacketRays {
   float org[3][packet_size], dir[3][packet_size], inv[3][packet_size];
-  float tmin[packet_size], tmax[packet_size], t_root[packet_size];
+  float tmin[packet_size], tmax[packet_size], slack[packet_size], t_root[packet_size];
   float sx[packet_size], sy[packet_size], sz[packet_size];
   std::int32_t kz[packet_size];
   std::uint32_t sign[packet_size];  // direction sign bits (x: 1, y: 2, z: 4) | kz << 3
@@ -45,7 +45,8 @@ struct alignas(64) PacketRays {
       }
       tmin[l] = rays.t_min(i), tmax[l] = rays.t_max(i);
     }
-    // The operations of BoxRay::make, WatertightRay::make and intersect_box, per lane.
+    // The operations of BoxRay::make, WatertightRay::make, box_slack and intersect_box, per
+    // lane.
     std::uint32_t entered[packet_size];
     for (int l = 0; l < packet_size; ++l) {
       const float dx = dir[0][l], dy = dir[1][l], dz = dir[2][l];
@@ -58,8 +59,12 @@ struct alignas(64) PacketRays {
       const bool nx = std::signbit(dx), ny = std::signbit(dy), nz = std::signbit(dz);
       sign[l] = std::uint32_t(nx) | std::uint32_t(ny) << 1 | std::uint32_t(nz) << 2 |
                 std::uint32_t(k) << 3;
-      float t0 = tmin[l], t1 = tmax[l];
       const float lo[3] = {root.lo.x, root.lo.y, root.lo.z}, hi[3] = {root.hi.x, root.hi.y, root.hi.z};
+      float reach = 0.0f;
+      for (int a = 0; a < 3; ++a)
+        reach = std::max({reach, std::abs(lo[a] - org[a][l]), std::abs(hi[a] - org[a][l])});
+      slack[l] = reach / std::max({ax, ay, az}) * box_slack_share;
+      float t0 = tmin[l] - slack[l], t1 = tmax[l] + slack[l];
       const bool neg[3] = {nx, ny, nz};
       const float d[3] = {dx, dy, dz};
       for (int a = 0; a < 3; ++a) {
@@ -105,7 +110,7 @@ struct alignas(64) PacketRays {
     RayQuery q;
     q.org = {org[0][l], org[1][l], org[2][l]};
     q.dir = {dir[0][l], dir[1][l], dir[2][l]};
-    q.tmin = tmin[l], q.tmax = tmax[l];
+    q.tmin = tmin[l], q.tmax = tmax[l], q.slack = slack[l];
     return q;
   }
   HITSCAN_INLINE WatertightRay watertight(int l) const {
@@ -155,7 +160,8 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lan
   const V id[3] = {V::load(p.inv[0]), V::load(p.inv[1]), V::load(p.inv[2])};
   const V scale = V::set1(robust_far_scale_folded);
   const V id_far[3] = {id[0] * scale, id[1] * scale, id[2] * scale};
-  const V vtmin = V::load(p.tmin), vsx = V::load(p.sx), vsy = V::load(p.sy), vsz = V::load(p.sz);
+  const V vtmin = V::load(p.tmin), vslack = V::load(p.slack), vbox_tmin = vtmin - vslack;
+  const V vsx = V::load(p.sx), vsy = V::load(p.sy), vsz = V::load(p.sz);
   const V zero = V::set1(0.0f);
   const std::uint32_t signs = p.sign[__builtin_ctz(lanes)];
   const bool negative[3] = {bool(signs & 1u), bool(signs & 2u), bool(signs & 4u)};
@@ -163,7 +169,7 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lan
 
   // Slab test of one box (given by its planes) against the rays of mask.
   const auto intersect_planes = [&](const float* lo, const float* hi, unsigned mask, V& t_near) {
-    V t0 = vtmin, t1 = V::load(tmax);
+    V t0 = vbox_tmin, t1 = V::load(tmax) + vslack;
     for (int a = 0; a < 3; ++a) {
       if constexpr (Mixed) {
         const V l = V::set1(lo[a]), h = V::set1(hi[a]);
@@ -188,7 +194,8 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lan
     --top;
     // Copied: pushing the children reuses this slot.
     const std::uint32_t child = stack[top].child, blocks = stack[top].blocks;
-    unsigned active = stack[top].mask & alive & mask_le(V::load(stack[top].t_near), V::load(tmax));
+    unsigned active =
+        stack[top].mask & alive & mask_le(V::load(stack[top].t_near), V::load(tmax) + vslack);
     if (!active) continue;
     if (__builtin_popcount(active) < packet_min_active) {
       for (unsigned m = active; m; m &= m - 1) {

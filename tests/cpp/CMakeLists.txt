@@ -3,6 +3,9 @@
 find_package(GTest REQUIRED)
 
 file(GLOB HITSCAN_TEST_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp")
+if(HITSCAN_TSAN)  # ThreadSanitizer: the tests of concurrent callers, the pool and interruption
+  set(HITSCAN_TEST_SOURCES test_concurrency.cpp test_interrupt.cpp test_task_group.cpp scenes.cpp)
+endif()
 add_executable(hitscan_tests ${HITSCAN_TEST_SOURCES})
 # White-box tests: they include src/ headers (triangle test, layouts, builders) directly.
 target_include_directories(hitscan_tests PRIVATE ${PROJECT_SOURCE_DIR}/src
@@ -13,7 +16,7 @@ get_filename_component(HITSCAN_SHARED_SCENES "${PROJECT_SOURCE_DIR}/../shared/sc
 target_compile_definitions(hitscan_tests PRIVATE
                            HITSCAN_SHARED_SCENES_DIR="${HITSCAN_SHARED_SCENES}")
 # Unoptimised or sanitizer builds: the naive-dominated tests on the big scenes use fewer rays.
-if(HITSCAN_SANITIZE)
+if(HITSCAN_SANITIZE OR HITSCAN_TSAN)
   target_compile_definitions(hitscan_tests PRIVATE HITSCAN_TEST_SLOW_BUILD=1)
 else()
   target_compile_definitions(hitscan_tests PRIVATE $<$<CONFIG:Debug>:HITSCAN_TEST_SLOW_BUILD=1>)

@@ -6,19 +6,13 @@
 //   - hit/miss must agree; a miss reports t = +inf, prim = -1, u = v = 0; a hit lies in the
 //     open interval (tmin, tmax);
 //   - same primitive as naive: t, u and v bitwise equal;
-//   - a different primitive is accepted only as a tie, proven by re-intersecting the
+//   - a different primitive is accepted only as an exact tie, proven by re-intersecting the
 //     candidate's triangle with the same ray: it must hit at exactly the candidate's t, u, v,
-//     and that t must be
-//       * an exact tie: bitwise equal to naive's t (naive keeps the lowest id among these), or
-//       * a near tie: at least naive's t (naive's is the minimum over all triangles) and at
-//         most kNearTieTol * (t + (|o| + |o + t d|) / |d|) above it (max norms), i.e. within a
-//         few float ulps of the coordinates involved, measured in units of t.
-// Near ties are real and expected: a BVH culls a box whose float entry distance exceeds the
-// closest hit found so far, and where several triangles are crossed at the same point (shared
-// edges, coplanar overlaps) the float t of a triangle inside such a box can lie an ulp or two
-// below that entry distance. The candidate then keeps a hit an ulp or two farther than naive's.
-// The tolerance only admits such rounding ties; it never admits a wrong hit/miss, a hit closer
-// than naive's, or a triangle that the ray does not hit at the reported t.
+//     and that t must be bitwise naive's (naive keeps the lowest id among equal t).
+// No near ties: every kernel tests its boxes against the interval widened by a slack that
+// covers a triangle's rounding in t (box_slack, traversal/hit_policy.hpp), so no tree culls
+// a triangle whose float t lies below the closest hit, and the minimum over all triangles is
+// found wherever it lies.
 #pragma once
 
 #include <gtest/gtest.h>
@@ -41,17 +35,7 @@
 
 namespace hitscan::test {
 
-/// Near-tie tolerance, relative to the magnitudes of t and of the coordinates involved
-/// (1e-6 is about 8 float ulps).
-inline constexpr float kNearTieTol = 1e-6f;
-
 inline float max_abs(Vec3f v) { return std::max({std::abs(v.x), std::abs(v.y), std::abs(v.z)}); }
-
-/// The near-tie allowance for a ray hitting at t, in units of t.
-inline float near_tie_allowance(Vec3f o, Vec3f d, float t) {
-  const Vec3f p{o.x + t * d.x, o.y + t * d.y, o.z + t * d.z};
-  return kNearTieTol * (t + (max_abs(o) + max_abs(p)) / max_abs(d));
-}
 
 /// Owning storage for closest-hit results.
 struct Hits {
@@ -100,8 +84,7 @@ inline ::testing::AssertionResult hits_match(const Mesh& mesh, const RayBatchVie
   const std::vector<Triangle> tris = make_triangles(mesh);
   std::ostringstream out;
   out.precision(9);
-  std::size_t bad = 0, ties = 0, near_ties = 0;
-  float max_gap = 0;
+  std::size_t bad = 0, ties = 0;
   for (std::size_t i = 0; i < rays.count; ++i) {
     std::string why;
     const bool rf = reference.found(i), cf = candidate.found(i);
@@ -136,18 +119,9 @@ inline ::testing::AssertionResult hits_match(const Mesh& mesh, const RayBatchVie
         why = w.str();
       } else if (same_bits(tc, tn)) {
         ++ties;
-      } else if (tc < tn) {
-        why = "candidate hit closer than naive's closest hit";
-      } else if (const float allowed = near_tie_allowance(rays.origin(i), rays.direction(i), tn);
-                 tc - tn > allowed) {
-        std::ostringstream w;
-        w.precision(3);
-        w << "different prim farther than naive's (gap " << (tc - tn) / allowed
-          << " x the near-tie allowance)";
-        why = w.str();
       } else {
-        ++near_ties;
-        max_gap = std::max(max_gap, (tc - tn) / allowed);
+        why = tc < tn ? "candidate hit closer than naive's closest hit"
+                      : "different prim farther than naive's closest hit";
       }
     }
     if (why.empty()) continue;
@@ -158,13 +132,10 @@ inline ::testing::AssertionResult hits_match(const Mesh& mesh, const RayBatchVie
           << candidate.t[i] << " u " << candidate.u[i] << " v " << candidate.v[i];
     }
   }
-  if (std::getenv("HITSCAN_TEST_VERBOSE"))
-    std::fprintf(stderr, "hits_match: %zu rays, %zu exact ties, %zu near ties (max gap %g x allowance)\n",
-                 rays.count, ties, near_ties, double(max_gap));
   if (bad == 0) return ::testing::AssertionSuccess() << ties << " exact ties";
   return ::testing::AssertionFailure() << bad << " of " << rays.count << " rays differ from naive ("
-                                       << ties << " exact and " << near_ties
-                                       << " near ties accepted); first ones:" << out.str();
+                                       << ties << " exact ties accepted); first ones:"
+                                       << out.str();
 }
 
 /// occluded must be exactly "naive found a closest hit in the interval".

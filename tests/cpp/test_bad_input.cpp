@@ -385,7 +385,7 @@ TEST_P(BadRays, VisibleRejectsBadPointsAndEps) {
   far_p[6] = -3e38f, far_q[6] = 3e38f;
   expect_error([&] { accel.visible(far_p.data(), far_q.data(), 3, 0.0f, out.data()); },
                ErrorCode::non_finite, {"visible(): ", "q[2] - p[2]"});
-  for (float eps : {-0.1f, 0.5f, 2.0f, fnan, inf}) {
+  for (float eps : {-0.1f, 1.0f, 2.0f, fnan, inf}) {
     SCOPED_TRACE(eps);
     expect_error([&] { accel.visible(p.data(), q.data(), 3, eps, out.data()); },
                  ErrorCode::invalid_option, {"visible(): ", "eps"});

@@ -7,6 +7,7 @@
 // area(C) / area(K)).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -129,7 +130,17 @@ TEST_P(Counters, WorkObeysTheTraversalRules) {
     const Mesh mesh = c.scene.mesh();
     const std::size_t n = mesh.triangle_count();
     const Accel accel = build(mesh);
-    const bool has_tree = accel.stats().nodes > 0;
+    const AccelStats stats = accel.stats();
+    const bool has_tree = stats.nodes > 0;
+    // Each leaf is entered at most once per ray, so a ray tests at most the tree's triangle
+    // references (the triangles, but for SBVH's split references); the kd-tree and the octree
+    // mailbox theirs: each triangle at most once.
+    std::size_t references = 0;
+    for (std::size_t k = 0; k < stats.leaf_size_histogram.size(); ++k)
+      references += k * stats.leaf_size_histogram[k];
+    const std::string structure = variant_options(GetParam()).structure;
+    const bool mailboxed = structure.rfind("kdtree", 0) == 0 || structure == "octree";
+    const std::size_t max_tris = mailboxed ? n : std::max(n, references);
     const RayBatchView rays = c.rays.view();
     const Counted closest = intersect_counted(accel, rays);
     Counts any(rays.count);
@@ -138,7 +149,7 @@ TEST_P(Counters, WorkObeysTheTraversalRules) {
     for (std::size_t i = 0; i < rays.count; ++i) {
       for (const Counts* k : {&closest.counts, static_cast<const Counts*>(&any)}) {
         bad_boxes += k->boxes[i] < k->nodes[i];  // a node is entered after its box test
-        bad_tris += has_tree && k->tris[i] > n;  // each triangle lies in one leaf
+        bad_tris += has_tree && k->tris[i] > max_tris;
       }
       // Naive tests every triangle for a closest hit, and has no nodes.
       if (GetParam() == "naive")
@@ -164,7 +175,7 @@ TEST_P(Counters, WorkObeysTheTraversalRules) {
       EXPECT_LT(any_total, closest_total) << "occluded() does not stop at its first hit";
     }
     EXPECT_EQ(bad_boxes, 0u) << "rays with boxes_tested < nodes_visited";
-    EXPECT_EQ(bad_tris, 0u) << "rays testing more triangles than the mesh has";
+    EXPECT_EQ(bad_tris, 0u) << "rays testing more triangles than the tree references";
     EXPECT_EQ(bad_naive, 0u) << "naive rays not testing every triangle once";
     EXPECT_EQ(bad_prefix, 0u) << "rays doing more work for occluded() than for intersect()";
     EXPECT_EQ(bad_hit, 0u) << "hits without the work that finds them";

@@ -5,6 +5,8 @@
 // coherent rays and never on incoherent ones.
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include <random>
 #include <string>
 #include <vector>
@@ -85,6 +87,12 @@ std::vector<CoherentCase> coherent_cases() {
         default: break;
       }
     }
+    Rays tight = camera;  // intervals ending an ulp beyond naive's t, or starting an ulp before
+    for (std::size_t i = 0; i < tight.size(); ++i) {
+      if (!hits.found(i)) continue;
+      if (i % 3 != 1) tight.tmax[i] = std::nextafter(hits.t[i], inf);
+      if (i % 3 != 0) tight.tmin[i] = std::nextafter(hits.t[i], -inf);
+    }
     Rays parallel;
     for (int y = 0; y < 40; ++y)
       for (int x = 0; x < 40; ++x)
@@ -92,7 +100,7 @@ std::vector<CoherentCase> coherent_cases() {
                      {0.05f, 0.1f, 1.0f});
     cases.push_back({scene.name, scene,
                      {camera, tiled(camera, 64, 48), shadow_rays(scene, camera, hits), ragged,
-                      parallel}});
+                      tight, parallel}});
   }
   return cases;
 }

@@ -4,6 +4,8 @@
 // concurrent callers; empty batches.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <string>
 #include <thread>
 #include <vector>
@@ -68,6 +70,81 @@ TEST_P(Structures, IntersectMatchesNaiveWithScalarIntervals) {
   }
 }
 
+// Axis-aligned quads at coordinates that are no round numbers, each twice: the second copy
+// back to back (same corners, reversed winding), whose float t can differ from the first's by
+// an ulp. First the quad of issue 22's reproducer, at z = 3.3.
+Scene flat_quads(std::size_t n, std::uint64_t seed) {
+  Scene s;
+  s.name = "flat_quads";
+  const auto quad = [&](Vec3f a, Vec3f b, Vec3f c, Vec3f d) {
+    const std::int32_t i = s.add_vertex(a), j = s.add_vertex(b), k = s.add_vertex(c),
+                       l = s.add_vertex(d);
+    s.add_face(i, j, k), s.add_face(i, k, l);
+    s.add_face(i, k, j), s.add_face(i, l, k);
+  };
+  quad({-10, -10, 3.3f}, {10, -10, 3.3f}, {10, 10, 3.3f}, {-10, 10, 3.3f});
+  Rng rng(seed);
+  for (std::size_t q = 1; q < n; ++q) {
+    const int axis = int(rng.below(3)), u = (axis + 1) % 3, v = (axis + 2) % 3;
+    const float h = rng.uniform(-10.0f, 10.0f), u0 = rng.uniform(-10.0f, 8.0f),
+                v0 = rng.uniform(-10.0f, 8.0f), su = rng.uniform(0.1f, 2.0f),
+                sv = rng.uniform(0.1f, 2.0f);
+    const auto corner = [&](float a, float b) {
+      float p[3];
+      p[axis] = h, p[u] = a, p[v] = b;
+      return Vec3f{p[0], p[1], p[2]};
+    };
+    quad(corner(u0, v0), corner(u0 + su, v0), corner(u0 + su, v0 + sv), corner(u0, v0 + sv));
+  }
+  return s;
+}
+
+// The interval is exactly tmin < t < tmax, t as the triangle test computes it: a hit at t is
+// found with tmax = nextafter(t, inf), with tmin = nextafter(t, -inf), and with both, by every
+// structure, bitwise as naive. A box's float entry can lie ulps beyond the t of a flat
+// triangle inside it, so kernels that cull boxes against the interval itself lost these hits
+// and, of two back-to-back faces, kept the farther (issue 22, item 5).
+TEST_P(Structures, IntervalEndsExactlyAtTheHit) {
+  const Scene scenes[] = {flat_quads(60, 23), random_soup(400, 29), coplanar(150, 31)};
+  for (const Scene& scene : scenes) {
+    SCOPED_TRACE(scene.name);
+    const Mesh mesh = scene.mesh();
+    // Rays from random points towards random points of random triangles, and random rays.
+    Rays rays = random_rays(scene, 1000, 37);
+    Rng rng(41);
+    Vec3f lo, hi;
+    scene.bounds(lo, hi);
+    for (int i = 0; i < 2000; ++i) {
+      const std::size_t f = rng.below(std::uint32_t(scene.face_count()));
+      float a = rng.uniform(), b = rng.uniform();
+      if (a + b > 1.0f) a = 1.0f - a, b = 1.0f - b;
+      const Vec3f p0 = scene.corner(f, 0), target = p0 + (scene.corner(f, 1) - p0) * a +
+                                                    (scene.corner(f, 2) - p0) * b;
+      const Vec3f o = rng.in_box(lo - (hi - lo) * 0.5f, hi + (hi - lo) * 0.5f);
+      rays.add(o, (target - o) * rng.uniform(0.25f, 4.0f));
+    }
+    if (scene.name == "flat_quads")
+      rays.add({9.389739f, -1.5433842f, 4.476506f}, {-2.9209085f, -6.053503f, -1.2379847f});
+    const Accel naive = Accel::build(mesh, {"naive"});
+    const Hits first = intersect(naive, rays.view());
+    Rays tight;
+    for (std::size_t i = 0; i < rays.size(); ++i) {
+      if (!first.found(i)) continue;
+      const float t = first.t[i], below = std::nextafter(t, -inf), above = std::nextafter(t, inf);
+      tight.add(rays.origin(i), rays.direction(i), rays.tmin[i], above);
+      tight.add(rays.origin(i), rays.direction(i), below, rays.tmax[i]);
+      tight.add(rays.origin(i), rays.direction(i), below, above);
+    }
+    ASSERT_GT(tight.size(), 4500u);
+    const Hits expected = intersect(naive, tight.view());
+    for (std::size_t i = 0; i < tight.size(); ++i)
+      ASSERT_TRUE(expected.found(i)) << describe_ray(tight.view(), i);
+    const Accel accel = build(mesh);
+    EXPECT_TRUE(hits_match(mesh, tight.view(), expected, intersect(accel, tight.view())));
+    EXPECT_TRUE(occluded_match(tight.view(), expected, occluded(accel, tight.view())));
+  }
+}
+
 TEST_P(Structures, OccludedEqualsNaiveClosestHitFound) {
   for (const Case& c : cases()) {
     SCOPED_TRACE(c.scene.name);
@@ -81,7 +158,22 @@ TEST_P(Structures, OccludedEqualsNaiveClosestHitFound) {
   }
 }
 
-// visible(p, q, eps) is "not occluded on the open segment p + t (q - p), eps < t < 1 - eps".
+// The trim of visible(p, q, eps) at an end x, in units of t: eps times the largest |coordinate|
+// of x and of the scene's box, over the segment's length (computed here in double).
+std::pair<float, float> visible_interval(Vec3f p, Vec3f q, float eps, const Scene& scene) {
+  Vec3f lo, hi;
+  scene.bounds(lo, hi);
+  const auto magnitude = [&](Vec3f x) {
+    return std::max({double(max_abs(x)), double(max_abs(lo)), double(max_abs(hi))});
+  };
+  const double dx = double(q.x) - p.x, dy = double(q.y) - p.y, dz = double(q.z) - p.z;
+  const double length = std::sqrt(dx * dx + dy * dy + dz * dz);
+  const double t0 = eps * magnitude(p) / length, t1 = 1.0 - eps * magnitude(q) / length;
+  return t0 < t1 ? std::pair{float(t0), float(t1)} : std::pair{0.0f, 0.0f};
+}
+
+// visible(p, q, eps) is "not occluded on the open segment p + t (q - p)" with both ends
+// trimmed as visible_interval says.
 TEST_P(Structures, VisibleAgreesWithOccludedSemantics) {
   for (const Case& c : cases()) {
     SCOPED_TRACE(c.scene.name);
@@ -101,7 +193,7 @@ TEST_P(Structures, VisibleAgreesWithOccludedSemantics) {
       q.insert(q.end(), {b.x, b.y, b.z});
     }
     const std::size_t n = p.size() / 3;
-    for (float eps : {0.0f, 1e-4f, 0.1f}) {
+    for (float eps : {0.0f, 1e-6f, 1e-3f}) {
       SCOPED_TRACE("eps " + std::to_string(eps));
       std::vector<std::uint8_t> vis(n, 7);
       accel.visible(p.data(), q.data(), n, eps, vis.data());
@@ -109,8 +201,12 @@ TEST_P(Structures, VisibleAgreesWithOccludedSemantics) {
       for (std::size_t i = 0; i < n; ++i) {
         const Vec3f a{p[3 * i], p[3 * i + 1], p[3 * i + 2]}, b{q[3 * i], q[3 * i + 1], q[3 * i + 2]};
         const Vec3f d = b - a;
-        if (d.x == 0 && d.y == 0 && d.z == 0) segments.add(a, {1, 0, 0}, eps, 0.0f);  // empty
-        else segments.add(a, d, eps, 1.0f - eps);
+        if (d.x == 0 && d.y == 0 && d.z == 0) {
+          segments.add(a, {1, 0, 0}, 0.0f, 0.0f);  // empty
+        } else {
+          const auto [t0, t1] = visible_interval(a, b, eps, c.scene);
+          segments.add(a, d, t0, t1);
+        }
       }
       const Hits expected = intersect(naive, segments.view());
       std::size_t bad = 0;
@@ -125,6 +221,62 @@ TEST_P(Structures, VisibleAgreesWithOccludedSemantics) {
       }
       EXPECT_EQ(bad, 0u);
     }
+  }
+}
+
+// The trim follows the magnitude of the coordinates, not the segment's length (issue 22,
+// item 9): points on a tilted triangle near (1000, 1000, 1000) see points 1 cm above it, where
+// a trim of 1e-4 of the segment (1 um) lies below float spacing (61 um) and they shadowed
+// themselves; a blocker 1 cm from the end of a 1 km segment blocks it, where that trim (10 cm)
+// hid it.
+TEST(Visible, TrimFollowsTheCoordinatesNotTheSegmentLength) {
+  const Vec3f c{1000.3f, 999.7f, 1000.1f};
+  Scene tilted;
+  tilted.add_triangle(c + Vec3f{-1.0f, -0.3f, 0.2f}, c + Vec3f{1.1f, -0.7f, -0.4f},
+                      c + Vec3f{0.2f, 1.3f, 0.6f});
+  const Vec3f e1 = tilted.corner(0, 1) - tilted.corner(0, 0), e2 = tilted.corner(0, 2) - tilted.corner(0, 0);
+  const Vec3f m = cross(e1, e2), n = m * (1.0f / std::sqrt(dot(m, m)));
+  std::vector<float> p, q;
+  Rng rng(43);
+  for (int i = 0; i < 2000; ++i) {
+    float a = rng.uniform(), b = rng.uniform();
+    if (a + b > 1.0f) a = 1.0f - a, b = 1.0f - b;
+    const Vec3f x = tilted.corner(0, 0) + e1 * a + e2 * b, y = x + n * (i % 2 ? 0.01f : -0.01f);
+    p.insert(p.end(), {x.x, x.y, x.z});
+    q.insert(q.end(), {y.x, y.y, y.z});
+  }
+  const std::size_t count = p.size() / 3;
+  for (const char* structure : {"naive", "bvh8"}) {
+    SCOPED_TRACE(structure);
+    const Accel accel = Accel::build(tilted.mesh(), {structure});
+    std::vector<std::uint8_t> seen(count, 7);
+    accel.visible(p.data(), q.data(), count, 1e-6f, seen.data());
+    EXPECT_EQ(std::count(seen.begin(), seen.end(), 1), std::ptrdiff_t(count));
+    // The old trim, a share of the segment, as an interval: some points shadow themselves.
+    Rays old;
+    for (std::size_t i = 0; i < count; ++i) {
+      const Vec3f x{p[3 * i], p[3 * i + 1], p[3 * i + 2]}, y{q[3 * i], q[3 * i + 1], q[3 * i + 2]};
+      old.add(x, y - x, 1e-4f, 1.0f - 1e-4f);
+    }
+    const auto blocked = occluded(accel, old.view());
+    EXPECT_GT(std::count(blocked.begin(), blocked.end(), 1), 0);
+  }
+
+  Scene wall;  // a quad across the x axis, 1 cm from the origin
+  wall.add_triangle({0.01f, -1, -1}, {0.01f, 1, -1}, {0.01f, 1, 1});
+  wall.add_triangle({0.01f, -1, -1}, {0.01f, 1, 1}, {0.01f, -1, 1});
+  const float from[] = {0.0f, 0.2f, 0.1f, 1000.0f, 0.2f, 0.1f};
+  const float to[] = {1000.0f, 0.2f, 0.1f, 0.0f, 0.2f, 0.1f};
+  for (const char* structure : {"naive", "bvh8"}) {
+    SCOPED_TRACE(structure);
+    const Accel accel = Accel::build(wall.mesh(), {structure});
+    std::uint8_t seen[2] = {7, 7};
+    accel.visible(from, to, 2, 1e-6f, seen);
+    EXPECT_EQ(seen[0], 0);
+    EXPECT_EQ(seen[1], 0);
+    Rays old;
+    old.add({0.0f, 0.2f, 0.1f}, {1000.0f, 0.0f, 0.0f}, 1e-4f, 1.0f - 1e-4f);
+    EXPECT_EQ(occluded(accel, old.view())[0], 0);  // the wall lay within the old trim
   }
 }
 

@@ -11,19 +11,15 @@ import hitscan
 from conftest import SCENE_FILES, closed_cube, random_rays, random_soup, shared_scene
 
 
-# Two triangles through the same point (a shared edge or vertex) give float t values a few ulps
-# apart, and a tree may legitimately find either first: that is a tie, not a disagreement.
-T_RTOL = 1e-5
-
-
 def assert_hits_match(ref: hitscan.Hits, got: hitscan.Hits):
-    """Hit/miss must agree; t within T_RTOL (ties); a different prim only on such a tie, since
-    got.t is the t of got.prim's triangle under the same test. Same prim: identical t, u, v."""
+    """Hit/miss and t must agree exactly: every structure finds naive's closest t (the kernels'
+    box tests reach past the interval by a slack that covers the triangle test's rounding). A
+    different prim only on an exact tie, since got.t is the t of got.prim's triangle under the
+    same test. Same prim: identical t, u, v."""
     np.testing.assert_array_equal(ref.hit, got.hit, err_msg="hit/miss differs")
     hit = ref.hit
-    np.testing.assert_allclose(got.t[hit], ref.t[hit], rtol=T_RTOL, atol=0, err_msg="t differs")
+    np.testing.assert_array_equal(got.t[hit], ref.t[hit], err_msg="t differs")
     same = hit & (ref.prim == got.prim)
-    np.testing.assert_array_equal(ref.t[same], got.t[same], err_msg="t differs on the same prim")
     np.testing.assert_array_equal(ref.u[same], got.u[same])
     np.testing.assert_array_equal(ref.v[same], got.v[same])
     assert np.all(np.isinf(got.t[~hit])) and np.all(got.prim[~hit] == -1)

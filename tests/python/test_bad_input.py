@@ -131,8 +131,8 @@ def test_bad_visible(scene):
         scene.visible([[0, 0, 0]], [[np.inf, 1, 1]])
     with raises("q has 1 rows; expected 2"):
         scene.visible([[0, 0, 0], [1, 1, 1]], [[1, 1, 1]])
-    with raises("eps = 0.7"):
-        scene.visible([[0, 0, 0]], [[1, 1, 1]], eps=0.7)
+    with raises("eps = 1.5"):
+        scene.visible([[0, 0, 0]], [[1, 1, 1]], eps=1.5)
     still_works(scene)
 
 
