@@ -28,6 +28,7 @@ add_library(hitscan STATIC
   query/node_boxes.cpp
   query/registry.cpp
   query/accel.cpp
+  query/memory_check.cpp
   layouts/gpu_bvh2.cpp
   query/cuda_structure.cpp
 )
@@ -56,6 +57,13 @@ if(HITSCAN_SANITIZE OR HITSCAN_TSAN)
   target_compile_options(hitscan PRIVATE $<$<AND:$<CONFIG:Debug>,$<COMPILE_LANGUAGE:CXX>>:-O1>)
   set_property(SOURCE traversal/wide_scalar.cpp APPEND PROPERTY COMPILE_OPTIONS
     -fno-sanitize=all)
+endif()
+# ThreadSanitizer looks for races between threads, and the wide kernels share nothing between
+# them (each ray's state is its own): left uninstrumented, they compile in a fraction of the
+# time and cannot report a false race.
+if(HITSCAN_TSAN)
+  set_property(SOURCE traversal/wide_sse4.cpp traversal/wide_avx2.cpp traversal/wide_avx512.cpp
+    APPEND PROPERTY COMPILE_OPTIONS -fno-sanitize=all)
 endif()
 set_property(SOURCE traversal/wide_scalar.cpp APPEND PROPERTY COMPILE_OPTIONS -O1)
 target_link_libraries(hitscan PUBLIC Threads::Threads PRIVATE hitscan_warnings)

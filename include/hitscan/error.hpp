@@ -18,6 +18,7 @@ enum class ErrorCode {
   unsupported,         // a feature that this build or machine lacks
   io_error,            // an unreadable or non-mesh file
   interrupted,         // stopped through an Interrupt (options.hpp) before it finished
+  out_of_memory,       // a build needs more memory than is available
 };
 
 /// Derives from std::invalid_argument so that bindings map it to ValueError.

@@ -7,10 +7,12 @@
 #include <cmath>
 #include <exception>
 #include <mutex>
+#include <new>
 #include <vector>
 
 #include "geometry/vec.hpp"
 #include "parallel/interrupt.hpp"
+#include "query/memory_check.hpp"
 #include "query/structure.hpp"
 #include "simd/cpu.hpp"
 #include "query/validate_input.hpp"
@@ -34,9 +36,16 @@ Accel Accel::build(Mesh mesh, const BuildOptions& options) {
   const auto start = std::chrono::steady_clock::now();
   auto impl = std::make_unique<Impl>();
   impl->mesh = std::move(mesh);
-  for (const auto& entry : registry())
-    if (entry.name == options.structure)
+  const std::size_t triangles = impl->mesh.triangle_count();
+  for (const auto& entry : registry()) {
+    if (entry.name != options.structure) continue;
+    check_build_memory(entry.name, triangles, entry.peak_bytes_per_triangle);
+    try {
       impl->structure = entry.build(impl->mesh, options, ThreadPool::global());
+    } catch (const std::bad_alloc&) {
+      throw_out_of_memory(entry.name, triangles, entry.peak_bytes_per_triangle);
+    }
+  }
   const auto stop = std::chrono::steady_clock::now();
 
   AccelStats& s = impl->stats;

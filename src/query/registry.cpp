@@ -234,17 +234,20 @@ std::vector<StructureEntry> make_registry() {
                [](const Mesh& mesh, const BuildOptions& options, ThreadPool&) {
                  return std::unique_ptr<Structure>(new NaiveStructure(mesh, options));
                }});
+  r.back().peak_bytes_per_triangle = 100;
   r.push_back({"dacrt",
                "divide-and-conquer ray tracing, no stored tree: rays and triangles split "
                "together (Mora 2011)",
                [](const Mesh& mesh, const BuildOptions& options, ThreadPool&) {
                  return make_dacrt_structure(mesh, options, false);
                }});
+  r.back().peak_bytes_per_triangle = 200;
   r.push_back({"dacrt.sampled",
                "dacrt choosing splits by ray sampling (Nabata et al. 2013)",
                [](const Mesh& mesh, const BuildOptions& options, ThreadPool&) {
                  return make_dacrt_structure(mesh, options, true);
                }});
+  r.back().peak_bytes_per_triangle = 200;
   for (const auto& b : bvh2_builders) {
     const std::string name = b.name;
     r.push_back({name, b.description,
@@ -252,22 +255,30 @@ std::vector<StructureEntry> make_registry() {
                    return std::unique_ptr<Structure>(
                        new Bvh2Structure(mesh, build_bvh2(name, mesh, options, pool), options));
                  }});
+    r.back().peak_bytes_per_triangle = name == "bvh2.median"      ? 160
+                                       : name == "bvh2.sbvh"      ? 420
+                                       : name == optimized_name   ? 270
+                                                                  : 210;
   }
   r.push_back({"kdtree.sah",
                "kd-tree, SAH with perfect splits in O(N log N) (Wald and Havran 2006)",
                make_kdtree_structure});
+  r.back().peak_bytes_per_triangle = 450;  // 3-9 references per triangle
   r.push_back({"octree",
                "octree: 8 equal children per cell, parametric front-to-back traversal "
                "(Revelles et al. 2000)",
                make_octree_structure});
+  r.back().peak_bytes_per_triangle = 460;
   r.push_back({"bvh4", "4-wide BVH collapsed from a binary one, SIMD traversal (Dammertz 2008)",
                [](const Mesh& mesh, const BuildOptions& options, ThreadPool& pool) {
                  return std::unique_ptr<Structure>(new WideStructure<4>(mesh, options, pool));
                }});
+  r.back().peak_bytes_per_triangle = 270;
   r.push_back({"bvh8", "8-wide BVH collapsed from a binary one, SIMD traversal",
                [](const Mesh& mesh, const BuildOptions& options, ThreadPool& pool) {
                  return std::unique_ptr<Structure>(new WideStructure<8>(mesh, options, pool));
                }});
+  r.back().peak_bytes_per_triangle = 270;
   r.push_back({"cuda.bvh2",
                "binary BVH (binned SAH, built on the CPU) traced on a CUDA GPU: while-while "
                "and speculative traversal (Aila and Laine 2009)",

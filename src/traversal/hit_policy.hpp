@@ -34,9 +34,10 @@ struct RayCounters {
 };
 
 /// The box tests' reach beyond the interval, as a share of the scene's extent seen from the
-/// ray's origin (see box_slack). 2^-12 covers a triangle's rounding in t for rays meeting it
-/// more than 0.015 degrees off its plane, and costs no measurable work: a box within 0.025% of
-/// the scene's size behind the closest hit is rarely entered.
+/// ray's origin (see box_slack). 2^-12 is some 4000 float spacings: far beyond a triangle's
+/// rounding in t, even for rays grazing it (no tree differed from naive on rays down to 1e-6
+/// degrees off a triangle's plane), and a box within 0.025% of the scene's size behind the
+/// closest hit is rarely entered (bench figures in the commit that introduced it).
 inline constexpr float box_slack_share = 0x1p-12f;
 
 /// How far beyond (tmin, tmax), in units of t, the box tests of a ray must reach so that no box

@@ -16,7 +16,9 @@ get_filename_component(HITSCAN_SHARED_SCENES "${PROJECT_SOURCE_DIR}/../shared/sc
 target_compile_definitions(hitscan_tests PRIVATE
                            HITSCAN_SHARED_SCENES_DIR="${HITSCAN_SHARED_SCENES}")
 # Unoptimised or sanitizer builds: the naive-dominated tests on the big scenes use fewer rays.
-if(HITSCAN_SANITIZE OR HITSCAN_TSAN)
+if(HITSCAN_TSAN)
+  target_compile_definitions(hitscan_tests PRIVATE HITSCAN_TEST_SLOW_BUILD=1 HITSCAN_TEST_TSAN=1)
+elseif(HITSCAN_SANITIZE)
   target_compile_definitions(hitscan_tests PRIVATE HITSCAN_TEST_SLOW_BUILD=1)
 else()
   target_compile_definitions(hitscan_tests PRIVATE $<$<CONFIG:Debug>:HITSCAN_TEST_SLOW_BUILD=1>)

@@ -85,6 +85,15 @@ struct Rays {
   RayBatchView view(const float& t0, const float& t1) const;
 };
 
+/// How many times slower the library runs here than in release where timing is asserted:
+/// ThreadSanitizer (HITSCAN_TEST_TSAN) slows it some 5-10x, so the interruption tests' bounds
+/// on promptness are scaled by this.
+#if defined(HITSCAN_TEST_TSAN)
+inline constexpr double time_scale = 10.0;
+#else
+inline constexpr double time_scale = 1.0;
+#endif
+
 // ---- Scene generators ---------------------------------------------------------------------
 
 /// n random triangles (edge up to `size`) with centres in the unit cube: heavy overlap.

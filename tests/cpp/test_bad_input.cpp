@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <functional>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -14,6 +15,7 @@
 #include "hitscan/accel.hpp"
 #include "hitscan/error.hpp"
 #include "hitscan/mesh.hpp"
+#include "query/memory_check.hpp"
 #include "scenes.hpp"
 
 namespace hitscan::test {
@@ -246,6 +248,21 @@ TEST(BadBuild, EdgesOfTheSahOptionRangesAreAccepted) {
 }
 
 // The presets are valid options: they build, answer like naive, and keep their own limits.
+// A build whose estimated peak exceeds the memory available is refused before it starts,
+// naming both figures; one within it goes ahead.
+TEST(BadBuild, BeyondTheAvailableMemoryIsRefusedWithTheFigures) {
+  const std::optional<std::size_t> available = available_memory_bytes();
+  ASSERT_TRUE(available.has_value()) << "neither /proc/meminfo nor a cgroup limit was readable";
+  EXPECT_GT(*available, 0u);
+  EXPECT_NO_THROW(check_build_memory("bvh8", 1000, 270));
+  expect_error([] { check_build_memory("bvh8", std::size_t(1) << 40, 256); },
+               ErrorCode::out_of_memory,
+               {"build(): bvh8 over 1,099,511,627,776 triangles needs about 262144.0 GiB; ",
+                " are available"});
+  EXPECT_EQ(format_bytes(0x1p30 * 3.1), "3.1 GiB");
+  EXPECT_EQ(format_bytes(0x1p20 * 429.2), "429 MiB");
+}
+
 TEST(BadBuild, PresetsBuildAndValidate) {
   const Scene scene = random_soup(2000, 4, 0.1f);
   const Mesh mesh = scene.mesh();

@@ -69,7 +69,7 @@ TEST(Interrupt, QueryStopsSoonAfterTheFlagOnAnyThreadCount) {
     const double late = seconds_to_stop(interrupt, std::chrono::milliseconds(100), [&] {
       accel.intersect(rays.view(), hits.view(), {threads, &interrupt});
     });
-    EXPECT_LT(late, 0.5);
+    EXPECT_LT(late, 0.5 * time_scale);
     // Still usable, with the same answers as an uninterrupted query.
     const Rays few = random_rays(scene, 500, 9);
     EXPECT_TRUE(identical(intersect(accel, few.view()),
@@ -88,11 +88,11 @@ TEST(Interrupt, PollRunsOnTheCallingThreadOnly) {
   interrupt.poll = [&] {
     ++polls;
     if (std::this_thread::get_id() != caller) ++elsewhere;
-    return seconds_since(start) > 0.1;
+    return seconds_since(start) > 0.1 * time_scale;
   };
   std::vector<std::uint8_t> out(rays.size());
   EXPECT_THROW(accel.occluded(rays.view(), out.data(), {0, &interrupt}), Error);
-  EXPECT_LT(seconds_since(start), 0.6);
+  EXPECT_LT(seconds_since(start), 0.6 * time_scale);
   EXPECT_GE(polls.load(), 2);
   EXPECT_EQ(elsewhere.load(), 0);
   // A poll that never asks to stop lets the query finish with the uninterrupted answers.
@@ -134,7 +134,7 @@ TEST(Interrupt, BuildsStopSoonAfterTheFlag) {
     const double late = seconds_to_stop(interrupt, std::chrono::milliseconds(0), [&] {
       (void)Accel::build(mesh, options);
     });
-    EXPECT_LT(late, 1.0);
+    EXPECT_LT(late, 1.0 * time_scale);
   }
 }
 
