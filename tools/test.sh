@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Every test on a fresh machine: set up, then the C++ suite in release and under ASan+UBSan
-# (ctest), the Python suite against the installed package (pytest), and a benchmark smoke run.
+# (ctest), its concurrency tests under ThreadSanitizer, the Python suite against the installed
+# package (pytest), and a benchmark smoke run.
 # Each phase prints its wall time, so that a slow CI run shows where the time went.
 set -euo pipefail
 phase_start=$SECONDS
@@ -11,12 +12,18 @@ phase() {  # phase NAME: closes the previous phase's clock and opens NAME's
 echo "== setup"
 source "$(dirname "$0")/setup.sh"
 jobs=${HITSCAN_JOBS:-2}
-for preset in release dev; do
+for preset in release dev tsan; do
   phase "C++ build ($preset)"
   cmake --preset "$preset" >/dev/null
   cmake --build --preset "$preset" -j "$jobs"
   phase "C++ tests ($preset)"
-  ctest --preset "$preset" -j "$jobs"
+  if [ "$preset" = tsan ]; then
+    # ThreadSanitizer's shadow memory wants a fixed address layout: without address-space
+    # randomisation it runs on any kernel (some refuse a randomised one).
+    setarch "$(uname -m)" -R ctest --preset "$preset" -j "$jobs"
+  else
+    ctest --preset "$preset" -j "$jobs"
+  fi
 done
 phase "Python tests"
 python -m pytest -q
