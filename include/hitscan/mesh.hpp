@@ -1,11 +1,14 @@
-// An owning, validated triangle mesh. Construction is the input edge: it rejects NaN or
-// infinite coordinates, out-of-range or negative indices and empty meshes with a hitscan::Error,
-// and keeps degenerate (zero-area) triangles, which are legal and are never hit.
+// An owning, validated, immutable triangle mesh. Construction is the input edge: it rejects NaN
+// or infinite coordinates, out-of-range or negative indices and empty meshes with a
+// hitscan::Error, and keeps degenerate (zero-area) triangles, which are legal and are never hit.
+// Copies share the arrays (nothing can change them), so handing a mesh to Accel::build costs no
+// memory: a build's memory check (query/memory_check.hpp) runs before anything is allocated.
 #pragma once
 
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <span>
 #include <vector>
 
@@ -24,20 +27,24 @@ class Mesh {
   static Mesh from_arrays(const Real* vertices, std::size_t vertex_count, const Index* faces,
                           std::size_t face_count, const char* where = "hitscan::Mesh");
 
-  std::span<const Vec3f> vertices() const { return vertices_; }
-  std::span<const Face> faces() const { return faces_; }
-  std::size_t triangle_count() const { return faces_.size(); }
+  std::span<const Vec3f> vertices() const { return data_->vertices; }
+  std::span<const Face> faces() const { return data_->faces; }
+  std::size_t triangle_count() const { return data_->faces.size(); }
   /// True for a triangle whose area is exactly zero (computed in double precision).
-  bool is_degenerate(std::size_t face) const { return degenerate_[face] != 0; }
+  bool is_degenerate(std::size_t face) const { return data_->degenerate[face] != 0; }
   std::size_t degenerate_count() const;
-  Vec3f bounds_min() const { return bounds_min_; }
-  Vec3f bounds_max() const { return bounds_max_; }
+  Vec3f bounds_min() const { return data_->bounds_min; }
+  Vec3f bounds_max() const { return data_->bounds_max; }
 
  private:
-  std::vector<Vec3f> vertices_;
-  std::vector<Face> faces_;
-  std::vector<std::uint8_t> degenerate_;
-  Vec3f bounds_min_, bounds_max_;
+  struct Data {
+    std::vector<Vec3f> vertices;
+    std::vector<Face> faces;
+    std::vector<std::uint8_t> degenerate;
+    Vec3f bounds_min, bounds_max;
+  };
+  static std::shared_ptr<const Data> empty();
+  std::shared_ptr<const Data> data_ = empty();
 };
 
 }  // namespace hitscan

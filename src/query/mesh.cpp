@@ -2,6 +2,7 @@
 // infinite coordinates, bad indices, empty meshes) and flags zero-area triangles, which stay.
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <type_traits>
 
 #include "geometry/vec.hpp"
@@ -36,8 +37,8 @@ Mesh Mesh::from_arrays(const Real* vertices, std::size_t vertex_count, const Ind
     throw Error(ErrorCode::invalid_shape,
                 at + "the mesh is too large; expected under 2^32 vertices and 2^31 faces");
 
-  Mesh mesh;
-  mesh.vertices_.resize(vertex_count);
+  auto data = std::make_shared<Data>();
+  data->vertices.resize(vertex_count);
   for (std::size_t i = 0; i < vertex_count; ++i) {
     float c[3];
     for (int k = 0; k < 3; ++k) {
@@ -48,10 +49,10 @@ Mesh Mesh::from_arrays(const Real* vertices, std::size_t vertex_count, const Ind
                     at + "vertices[" + std::to_string(i) + ", " + std::to_string(k) + "] = " +
                         format_number(double(x)) + "; expected a finite float32 coordinate");
     }
-    mesh.vertices_[i] = {c[0], c[1], c[2]};
+    data->vertices[i] = {c[0], c[1], c[2]};
   }
 
-  mesh.faces_.resize(face_count);
+  data->faces.resize(face_count);
   for (std::size_t f = 0; f < face_count; ++f) {
     for (int k = 0; k < 3; ++k) {
       const Index idx = faces[3 * f + k];
@@ -63,27 +64,34 @@ Mesh Mesh::from_arrays(const Real* vertices, std::size_t vertex_count, const Ind
                     at + "faces[" + std::to_string(f) + ", " + std::to_string(k) + "] = " +
                         std::to_string(idx) + " but vertices has " + std::to_string(vertex_count) +
                         " rows; expected 0 <= index < " + std::to_string(vertex_count));
-      mesh.faces_[f][k] = static_cast<std::uint32_t>(idx);
+      data->faces[f][k] = static_cast<std::uint32_t>(idx);
     }
   }
 
-  mesh.degenerate_.resize(face_count);
+  data->degenerate.resize(face_count);
   for (std::size_t f = 0; f < face_count; ++f) {
-    const Face& fc = mesh.faces_[f];
-    mesh.degenerate_[f] =
-        zero_area(mesh.vertices_[fc[0]], mesh.vertices_[fc[1]], mesh.vertices_[fc[2]]) ? 1 : 0;
+    const Face& fc = data->faces[f];
+    const auto& v = data->vertices;
+    data->degenerate[f] = zero_area(v[fc[0]], v[fc[1]], v[fc[2]]) ? 1 : 0;
   }
-  mesh.bounds_min_ = mesh.bounds_max_ = mesh.vertices_[0];
-  for (const Vec3f& v : mesh.vertices_) {
-    mesh.bounds_min_ = min(mesh.bounds_min_, v);
-    mesh.bounds_max_ = max(mesh.bounds_max_, v);
+  data->bounds_min = data->bounds_max = data->vertices[0];
+  for (const Vec3f& v : data->vertices) {
+    data->bounds_min = min(data->bounds_min, v);
+    data->bounds_max = max(data->bounds_max, v);
   }
+  Mesh mesh;
+  mesh.data_ = std::move(data);
   return mesh;
+}
+
+std::shared_ptr<const Mesh::Data> Mesh::empty() {
+  static const std::shared_ptr<const Data> none = std::make_shared<const Data>();
+  return none;
 }
 
 std::size_t Mesh::degenerate_count() const {
   std::size_t n = 0;
-  for (std::uint8_t d : degenerate_) n += d;
+  for (std::uint8_t d : data_->degenerate) n += d;
   return n;
 }
 

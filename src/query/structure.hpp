@@ -87,8 +87,9 @@ struct StructureEntry {
   /// Why it cannot be built on this machine ("" or no function: it can). Unavailable entries
   /// stay registered, so that building one names the reason, but structures() leaves them out.
   std::function<std::string()> unavailable = {};
-  /// Bytes per triangle a build takes at its peak (the Mesh's own copy included), measured on
-  /// Crytek Sponza: the estimate the memory check (query/memory_check.hpp) compares.
+  /// Bytes per triangle a build takes at its peak, measured on Crytek Sponza (when builds still
+  /// copied the Mesh, so some 50 bytes high): the estimate the memory check
+  /// (query/memory_check.hpp) compares with the memory available.
   std::size_t peak_bytes_per_triangle = 256;
 };
 

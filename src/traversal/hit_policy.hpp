@@ -34,11 +34,13 @@ struct RayCounters {
 };
 
 /// The box tests' reach beyond the interval, as a share of the scene's extent seen from the
-/// ray's origin (see box_slack). 2^-12 is some 4000 float spacings: far beyond a triangle's
+/// ray's origin (see box_slack). 2^-16 is some 256 float spacings: far beyond a triangle's
 /// rounding in t, even for rays grazing it (no tree differed from naive on rays down to 1e-6
-/// degrees off a triangle's plane), and a box within 0.025% of the scene's size behind the
-/// closest hit is rarely entered (bench figures in the commit that introduced it).
-inline constexpr float box_slack_share = 0x1p-12f;
+/// degrees off a triangle's plane). The reach costs work: boxes just behind the origin and
+/// just beyond the closest hit are entered. Callgrind, bvh8, bench rays of Sibenik and Crytek
+/// Sponza against no slack: primary -0.8 to -0.9%, shadow +0.0/+0.5%, diffuse (rays starting
+/// on a surface) +1.1/+1.6%, random +0.3/+0.2%; at 2^-12 diffuse was +3.7/+5.6%.
+inline constexpr float box_slack_share = 0x1p-16f;
 
 /// How far beyond (tmin, tmax), in units of t, the box tests of a ray must reach so that no box
 /// is culled whose triangle the watertight test hits inside the interval. A triangle's float t

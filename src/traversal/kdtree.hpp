@@ -32,7 +32,7 @@ namespace hitscan {
 
 namespace kd_detail {
 
-inline constexpr float widen_down = 2.0f - robust_far_scale;  // 1 - 2 gamma(3)
+inline constexpr float widen_share = robust_far_scale - 1.0f;  // 2 gamma(3)
 
 HITSCAN_INLINE float magnitude(Vec3f v) {
   return std::max({std::abs(v.x), std::abs(v.y), std::abs(v.z)});
@@ -63,7 +63,9 @@ void trace_kdtree(const KdTree& tree, std::span<const Triangle> tris, const Wate
   counters.box();
   q.slack = box_slack(q.org, q.dir, tree.bounds);
   if (!intersect_box(br, tree.bounds, q.box_tmin(), q.box_tmax(), near, far)) return;
-  near *= kd_detail::widen_down;  // near >= tmin >= 0
+  // The entry widened down as the exit is up (robust_far_scale), by its magnitude: it lies
+  // below 0 when the origin is inside (tmin - slack).
+  near -= std::abs(near) * kd_detail::widen_share;
   const float tol = (kd_detail::magnitude(q.org) +
                      std::max(kd_detail::magnitude(tree.bounds.lo),
                               kd_detail::magnitude(tree.bounds.hi))) * 0x1p-18f;

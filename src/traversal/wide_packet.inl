@@ -60,10 +60,7 @@ struct alignas(64) PacketRays {
       sign[l] = std::uint32_t(nx) | std::uint32_t(ny) << 1 | std::uint32_t(nz) << 2 |
                 std::uint32_t(k) << 3;
       const float lo[3] = {root.lo.x, root.lo.y, root.lo.z}, hi[3] = {root.hi.x, root.hi.y, root.hi.z};
-      float reach = 0.0f;
-      for (int a = 0; a < 3; ++a)
-        reach = std::max({reach, std::abs(lo[a] - org[a][l]), std::abs(hi[a] - org[a][l])});
-      slack[l] = reach / std::max({ax, ay, az}) * box_slack_share;
+      slack[l] = box_slack({org[0][l], org[1][l], org[2][l]}, {dx, dy, dz}, root);
       float t0 = tmin[l] - slack[l], t1 = tmax[l] + slack[l];
       const bool neg[3] = {nx, ny, nz};
       const float d[3] = {dx, dy, dz};

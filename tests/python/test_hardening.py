@@ -153,6 +153,34 @@ def test_the_callers_arrays_stay_writeable_and_are_not_shared():
     assert not np.may_share_memory(scene.mesh.vertices, v)
 
 
+def test_a_build_beyond_the_memory_limit_names_what_it_needs():
+    # An address-space limit stands in for a small machine: the build is refused before it
+    # starts, with the figures, and succeeds once the memory is there. (The mesh reaches the
+    # build shared, not copied: a copy failed with a bare std::bad_alloc before the check.)
+    result = run_python("""
+        import resource, numpy as np, hitscan
+        n = 1_000_000
+        rng = np.random.default_rng(0)
+        v = (rng.random((n, 1, 3)) + 0.01 * rng.random((n, 3, 3))).reshape(-1, 3)
+        f = np.arange(3 * n).reshape(n, 3)
+        in_use = next(int(line.split()[1]) * 1024 for line in open("/proc/self/status")
+                      if line.startswith("VmSize:"))
+        soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+        resource.setrlimit(resource.RLIMIT_AS, (in_use + (180 << 20), hard))
+        try:
+            hitscan.build(v, f, structure="bvh2.binned")
+        except hitscan.HitscanError as e:
+            print("refused:", e)
+        resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
+        print("built", hitscan.build(v, f, structure="bvh2.binned").stats()["triangles"])
+    """)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "refused: build(): bvh2.binned over 1,000,000 triangles needs about 200 MiB;" in \
+        result.stdout, result.stdout
+    assert "MiB are available" in result.stdout
+    assert "built 1000000" in result.stdout
+
+
 @pytest.mark.parametrize("threads", [2**32, 2**64, -1])
 def test_threads_out_of_range_names_threads(threads):
     v, f = random_soup(np.random.default_rng(5), 20)
