@@ -41,7 +41,11 @@ def values(dtype):
         return st.integers(int(info.min), int(info.max)) | st.integers(-2, 40).filter(
             lambda x: info.min <= x <= info.max)
     finite = st.floats(-20, 20, allow_nan=False, width=16 if dtype == np.float16 else 32)
-    return finite | st.sampled_from(SPECIAL)
+    # Each special value as the dtype holds it (1e39 is inf in float32): hypothesis refuses
+    # elements that an array of that dtype would change.
+    with np.errstate(all="ignore"):
+        held = [np.array(x).astype(dtype).item() for x in SPECIAL]
+    return finite | st.sampled_from(held)
 
 
 @st.composite
