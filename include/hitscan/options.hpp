@@ -9,14 +9,23 @@
 
 namespace hitscan {
 
-/// Stops a running build or query early. Set `stop` from any thread, or give `poll`: the call
-/// runs it on its own thread between pieces of work, at most every 20 ms, and stops when it
-/// returns true (the Python bindings check for Ctrl-C there). The call then throws
-/// Error(ErrorCode::interrupted) within one piece of work (a chunk of rays, a node of a
-/// build): a query leaves its outputs partly written, a build leaves nothing behind.
+/// The caller's hold on a running build or query: stop it early, hear how far a build is.
+///
+/// Set `stop` from any thread, or give `poll`: the call runs it on its own thread between
+/// pieces of work, at most every 20 ms, and stops when it returns true (the Python bindings
+/// check for Ctrl-C there). The call then throws Error(ErrorCode::interrupted) within one
+/// piece of work (a chunk of rays, a node of a build): a query leaves its outputs partly
+/// written, a build leaves nothing behind.
+///
+/// `progress`, if given, hears a build's stages (e.g. "bvh2.binned", then "bvh2.optimized")
+/// and the share of each done, in [0, 1], or -1 where a stage cannot tell (an optimisation
+/// that runs until it converges). It runs like `poll`: on the calling thread, at most every
+/// 20 ms, and once with 1 when a stage ends. Stages without checks (collapsing to a wide
+/// tree, the octree) report nothing.
 struct Interrupt {
   std::atomic<bool> stop{false};
   std::function<bool()> poll;
+  std::function<void(const char* stage, double done)> progress;
 };
 
 struct BuildOptions {

@@ -96,7 +96,8 @@ void bind_accel(nb::module_& m) {
              float traversal_cost, float intersection_cost, float spatial_alpha,
              std::uint32_t spatial_bins, float reference_budget, const std::string& optimize_from,
              std::uint32_t optimize_iterations, double optimize_seconds,
-             const std::string& collapse_from, const std::string& kernel, bool packets) {
+             const std::string& collapse_from, const std::string& kernel, bool packets,
+             nb::object progress) {
             BuildOptions options;
             options.structure = structure;
             options.threads = threads;
@@ -116,6 +117,7 @@ void bind_accel(nb::module_& m) {
             options.packets = packets;
             PythonCall call("build()");
             options.interrupt = call.interrupt();
+            call.report_progress(progress);
             std::optional<Accel> built;
             call.run([&] { built.emplace(Accel::build(Mesh(mesh), options)); });
             return std::move(*built);
@@ -125,7 +127,7 @@ void bind_accel(nb::module_& m) {
           nb::arg("intersection_cost"), nb::arg("spatial_alpha"), nb::arg("spatial_bins"),
           nb::arg("reference_budget"), nb::arg("optimize_from"), nb::arg("optimize_iterations"),
           nb::arg("optimize_seconds"), nb::arg("collapse_from"), nb::arg("kernel"),
-          nb::arg("packets"))
+          nb::arg("packets"), nb::arg("progress").none() = nb::none())
       .def(
           "intersect",
           [](const Accel& self, Rows origins, Rows directions, Floats tmin, Floats tmax,

@@ -64,6 +64,21 @@ PythonCall::PythonCall(const char* where) : where_(where) {
   }
 }
 
+void PythonCall::report_progress(nb::object callback) {
+  if (callback.is_none()) return;
+  progress_ = std::move(callback);
+  interrupt_.progress = [this](const char* stage, double done) {
+    nb::gil_scoped_acquire gil;
+    if (signal_error_) return;
+    try {
+      progress_(stage, done);
+    } catch (nb::python_error& e) {
+      signal_error_ = std::make_unique<nb::python_error>(std::move(e));
+      interrupt_.stop.store(true);
+    }
+  };
+}
+
 PythonCall::~PythonCall() {
   InFlight& f = in_flight();
   std::lock_guard lock(f.mutex);

@@ -30,6 +30,10 @@ class PythonCall {
   /// For the options of the call (BuildOptions::interrupt, QueryOptions::interrupt).
   hitscan::Interrupt* interrupt() { return &interrupt_; }
 
+  /// Lets `callback(stage, done)` hear a build's progress (Interrupt::progress), with the GIL,
+  /// on the calling thread. None: nothing. What it raises stops the call and is re-raised.
+  void report_progress(nanobind::object callback);
+
   /// Runs work without the GIL. An interrupted call raises KeyboardInterrupt (or whatever
   /// Python's signal handler raised) after Ctrl-C, or HitscanError when the interpreter exits.
   void run(const std::function<void()>& work);
@@ -38,6 +42,7 @@ class PythonCall {
   const char* where_;
   hitscan::Interrupt interrupt_;
   std::unique_ptr<nanobind::python_error> signal_error_;  // what the signal handler raised
+  nanobind::object progress_;
 };
 
 /// Registers the atexit handler that stops and waits for the calls in flight (module init).

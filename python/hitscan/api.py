@@ -15,6 +15,7 @@ import numpy as np
 
 from . import _core
 from ._core import HitscanError
+from .progress import build_progress
 
 _FACE_DTYPES = (np.int32, np.int64, np.uint32)
 
@@ -277,12 +278,12 @@ class TreeBoxes:
 class Scene:
     """A mesh with a built acceleration structure. Queries are thread-safe and release the GIL."""
 
-    def __init__(self, mesh: Mesh, options: dict):
+    def __init__(self, mesh: Mesh, options: dict, progress=None):
         self.mesh = mesh
         self.structure = options["structure"]
         self.threads = options["threads"]
         self.options = dict(options)
-        self._accel = _core.Accel.build(mesh._core, **options)
+        self._accel = _core.Accel.build(mesh._core, **options, progress=progress)
 
     def _rays(self, where: str, origins: Any, directions: Any, tmin: Any, tmax: Any):
         o = _ray_rows(where, "origins", origins)
@@ -391,7 +392,7 @@ def build(mesh: Any, faces: Any = None, *, structure: str | None = None,
           reference_budget: float | None = None, optimize_from: str | None = None,
           optimize_iterations: int | None = None, optimize_seconds: float | None = None,
           collapse_from: str | None = None, kernel: str | None = None,
-          packets: bool | None = None) -> Scene:
+          packets: bool | None = None, progress: Any = None) -> Scene:
     """Build an acceleration structure.
 
     mesh: a hitscan.Mesh, a trimesh.Trimesh, a file path, or (V, 3) vertices with faces.
@@ -420,6 +421,11 @@ def build(mesh: Any, faces: Any = None, *, structure: str | None = None,
     packets: bvh4/bvh8 trace each group of 16 consecutive rays sharing their direction signs
         and dominant axis as a packet (default True; camera rays in scanline or tile order
         and shadow rays towards one light gain); the hits are the same either way.
+    progress: True draws a bar per build stage on stderr (tqdm); a callable(stage, done) hears
+        each stage's name ("bvh2.binned", "bvh2.optimized", ...) and its share done in [0, 1],
+        or -1 where the stage cannot tell, on the calling thread every 20 ms or so and with 1
+        at its end; what it raises stops the build and is re-raised. Collapsing to a wide tree
+        and the octree report nothing.
     """
     where = "build()"
     m = as_mesh(mesh, faces, where)
@@ -455,4 +461,4 @@ def build(mesh: Any, faces: Any = None, *, structure: str | None = None,
             raise HitscanError(f"{where}: packets = {packets!r}; expected True or False")
         options["packets"] = bool(packets)
     options["threads"] = _threads(where, threads)
-    return Scene(m, options)
+    return Scene(m, options, build_progress(where, progress))

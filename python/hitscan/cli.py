@@ -294,6 +294,8 @@ def _parser() -> argparse.ArgumentParser:
     st.add_argument("--threads", type=_count, default=0, metavar="N",
                     help="build threads (default: 0 = all cores)")
     st.add_argument("--json", default=None, metavar="FILE", help="also write every figure as JSON")
+    st.add_argument("--no-progress", action="store_true",
+                    help="no progress bar (it is shown on stderr when that is a terminal)")
     _add_build_options(st)
 
     b = sub.add_parser("bench", help="benchmark structures on the four ray kinds",
@@ -498,8 +500,9 @@ def _cmd_render(args) -> int:
     desc = load_scene(args.scene)
     if viewpoint is None and args.camera == "outside":
         desc.camera = None
+    progress = sys.stderr.isatty() and not args.no_progress
     start = time.perf_counter()
-    scene = build(desc.mesh, structure=args.structure, threads=args.threads)
+    scene = build(desc.mesh, structure=args.structure, threads=args.threads, progress=progress)
     build_s = time.perf_counter() - start
     if isinstance(viewpoint, str):  # auto, framing: placed with the mesh (probes through scene)
         from .camera import resolve_viewpoint
@@ -513,7 +516,6 @@ def _cmd_render(args) -> int:
     def write(res):
         save_png(res.image, args.output)
 
-    progress = sys.stderr.isatty() and not args.no_progress
     res = render_timed(world, w, h, viewpoint, mode=args.mode, samples=args.samples,
                        light_samples=args.light_samples, ao_samples=args.ao_samples,
                        ao_radius=args.ao_radius, max_depth=args.max_depth,
@@ -574,7 +576,8 @@ def _cmd_viewfactor(args) -> int:
 
     groups = read_groups(args.groups)
     mesh = _load(args.scene)
-    scene = build(mesh, threads=args.threads)
+    scene = build(mesh, threads=args.threads,
+                  progress=sys.stderr.isatty() and not args.no_progress)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         vf = view_factors(scene, groups, samples=args.samples,
@@ -622,7 +625,8 @@ def _cmd_stats(args) -> int:
     options = _build_options("stats", args)
     mesh = _load(args.scene)
     result = collect(mesh, names or None, options, threads=args.threads,
-                     name=os.path.basename(str(args.scene)))
+                     name=os.path.basename(str(args.scene)),
+                     progress=sys.stderr.isatty() and not args.no_progress)
     print(format_table(result))
     if args.json:
         _write_json(args.json, result)

@@ -9,12 +9,14 @@ traversal and intersection costs the build used (reported next to them).
 
 from __future__ import annotations
 
+import sys
 import time
 
 import numpy as np
 
 from ._core import HitscanError
 from .api import build, presets, structures as registered_structures
+from .progress import BuildBar
 
 #: Build options that `hitscan stats` and `hitscan bench` pass on to hitscan.build().
 BUILD_OPTIONS = ("preset", "max_leaf_size", "min_leaf_size", "bin_count", "traversal_cost",
@@ -89,26 +91,42 @@ def costs_text(rows) -> str:
 
 
 def collect(mesh, structures=None, options: dict | None = None, threads: int = 0,
-            name: str | None = None) -> dict:
+            name: str | None = None, progress: bool = False) -> dict:
     """Build each structure (default: default_structures()) with the same build options and
     return its build time and tree quality, JSON-ready.
 
-    options: any of BUILD_OPTIONS (None values ignored), applied to every structure."""
+    options: any of BUILD_OPTIONS (None values ignored), applied to every structure.
+    progress: a bar over the structures on stderr, and one per stage of each build (tqdm)."""
     structures = list(default_structures() if structures is None else structures)
     kwargs = build_kwargs(options)
     rows = []
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(structures), desc="stats", unit="structure", file=sys.stderr,
+                   leave=False)
     for s in structures:
+        if bar is not None:
+            bar.set_description(f"stats: {s}")
         start = time.perf_counter()
         structure, sources = parse_structure(s)
-        scene = build(mesh, structure=structure, threads=threads, **{**kwargs, **sources})
+        scene = build(mesh, structure=structure, threads=threads, **{**kwargs, **sources},
+                      progress=BuildBar("  ") if bar is not None else None)
         wall = time.perf_counter() - start
         start = time.perf_counter()
+        if bar is not None:
+            bar.set_description(f"stats: {s} EPO")
         st = scene.stats()  # the first call computes EPO
         row = {"structure": s, "build_seconds": st.get("build_seconds"),
                "build_wall_seconds": wall, "stats_seconds": time.perf_counter() - start,
                "options": {k: v for k, v in scene.options.items() if k != "structure"},
                **quality(st)}
         rows.append(row)
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
     return {"scene": name, "triangles": mesh.triangle_count, "vertices": mesh.vertex_count,
             "build_options": kwargs, "preset": kwargs.get("preset", "balanced"),
             "preset_options": presets()[kwargs.get("preset", "balanced")],

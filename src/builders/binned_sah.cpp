@@ -80,6 +80,7 @@ class BinnedSahBuilder {
     out.first = left;
     out.count = 0;
     out.axis = static_cast<std::uint8_t>(axis);
+    interrupt_.credit_small_children(n, mid - begin, end - mid);
 
     if (n >= parallel_subtree_threshold && tasks_.threads() > 1) {
       tasks_.fork_join(
@@ -90,6 +91,9 @@ class BinnedSahBuilder {
       build(left + 1, mid, end, depth + 1, right_box, right_centroids);
     }
   }
+
+  /// The build is over: progress hears its end.
+  void finish() const { interrupt_.finish(); }
 
  private:
   static void make_leaf(BuildNode& out, std::size_t begin, std::size_t n) {
@@ -185,7 +189,7 @@ class BinnedSahBuilder {
 
   std::span<PrimRef> refs_;
   const BinnedSahConfig& config_;
-  const InterruptCheck interrupt_{config_.interrupt, "build()"};
+  const InterruptCheck interrupt_{config_.interrupt, "build()", "bvh2.binned", double(refs_.size())};
   TaskGroup& tasks_;
   NodeArena& arena_;
 };
@@ -201,6 +205,7 @@ Bvh2 build_binned_sah(std::span<PrimRef> refs, const BinnedSahConfig& config, Th
     Aabb box, centroids;
     ref_bounds(refs, 0, refs.size(), box, centroids);
     builder.build(0, 0, refs.size(), 1, box, centroids);
+    builder.finish();
   }
   return to_depth_first(arena, refs);
 }

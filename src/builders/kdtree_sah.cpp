@@ -94,13 +94,18 @@ class Builder {
       add_events(boxes_[t], std::uint32_t(t), events);
       ++count;
     }
-    for (auto& list : events) std::sort(list.begin(), list.end());  // the only full sort
+    for (auto& list : events) {  // the only full sort
+      interrupt_.check();
+      std::sort(list.begin(), list.end());
+    }
+    root_volume_ = volume(tree_.bounds);
     max_depth_ = config_.max_depth != 0
                      ? config_.max_depth
                      : 8 + std::size_t(1.3 * std::log2(double(std::max<std::size_t>(count, 1))));
     max_depth_ = std::min(max_depth_, kdtree_max_depth);
     tree_.nodes.emplace_back();
     build(0, tree_.bounds, std::move(events), count, 1);
+    interrupt_.finish();
     return std::move(tree_);
   }
 
@@ -112,6 +117,7 @@ class Builder {
         count == 0 || depth >= max_depth_ ? Split{} : find_split(cell, events, count);
     // Automatic termination: a leaf wherever no split is cheaper than testing every triangle.
     if (split.axis < 0 || !(split.cost < config_.intersection_cost * float(count))) {
+      if (count >= interrupt_node_size) credit(cell);
       make_leaf(node, events[0]);
       return;
     }
@@ -128,6 +134,10 @@ class Builder {
     tree_.nodes[node] = KdNode::inner(split.axis, split.pos, children);
     Aabb left_cell, right_cell;
     split_cell(cell, split.axis, split.pos, left_cell, right_cell);
+    if (count >= interrupt_node_size) {  // the children no check will see again
+      if (left_count < interrupt_node_size) credit(left_cell);
+      if (right_count < interrupt_node_size) credit(right_cell);
+    }
     build(children, left_cell, std::move(left), left_count, depth + 1);
     build(children + 1, right_cell, std::move(right), right_count, depth + 1);
   }
@@ -262,10 +272,21 @@ class Builder {
     list = std::move(merged);
   }
 
+  static double volume(const Aabb& b) {
+    const Vec3f e = b.hi - b.lo;
+    return double(e.x) * double(e.y) * double(e.z);
+  }
+  // Progress counts space, not references (3-9 per triangle): the cells of a level
+  // partition the root's volume. A flat scene has none and reports its end only.
+  void credit(const Aabb& cell) const {
+    if (root_volume_ > 0) interrupt_.done(volume(cell) / root_volume_);
+  }
+
   std::span<const Triangle> tris_;
   std::span<const Aabb> boxes_;
   KdTreeSahConfig config_;
-  const InterruptCheck interrupt_{config_.interrupt, "build()"};
+  const InterruptCheck interrupt_{config_.interrupt, "build()", "kdtree.sah", 1.0};
+  double root_volume_ = 0;
   std::vector<std::uint8_t> side_;   // per triangle, valid within one partition
   std::vector<Aabb> box_;            // per straddling triangle, valid within one partition
   std::vector<std::uint32_t> straddlers_;

@@ -53,6 +53,7 @@ class MedianBuilder {
     n.index = right;
     n.count = 0;
     n.axis = static_cast<std::uint8_t>(axis);
+    interrupt_.credit_small_children(count, mid - begin, end - mid);
 
     constexpr std::size_t parallel_threshold = 8192;
     if (count >= parallel_threshold && config_.threads != 1) {
@@ -64,6 +65,9 @@ class MedianBuilder {
       build(right, mid, end);
     }
   }
+
+  /// The build is over: progress hears its end.
+  void finish() const { interrupt_.finish(); }
 
  private:
   // Fills subtree_nodes_ for n and every size its subtrees can have (two per level).
@@ -77,7 +81,7 @@ class MedianBuilder {
 
   std::span<PrimRef> refs_;
   const MedianConfig& config_;
-  const InterruptCheck interrupt_{config_.interrupt, "build()"};
+  const InterruptCheck interrupt_{config_.interrupt, "build()", "bvh2.median", double(refs_.size())};
   ThreadPool& pool_;
   Bvh2& bvh_;
   std::map<std::size_t, std::size_t> subtree_nodes_;  // read-only once the build starts
@@ -90,6 +94,7 @@ Bvh2 build_median(std::span<PrimRef> refs, const MedianConfig& config, ThreadPoo
   if (refs.empty()) return bvh;
   MedianBuilder builder(refs, config, pool, bvh);
   builder.build(0, 0, refs.size());
+  builder.finish();
   return bvh;
 }
 

@@ -208,6 +208,7 @@ class SpatialSplitBuilder {
     out.first = left;
     out.count = 0;
     out.axis = static_cast<std::uint8_t>(axis);
+    interrupt_.credit_small_children(n, left_count, right_count);
 
     auto build_left = [&, left, begin, left_count, left_cap, depth] {
       build(left, begin, left_count, left_cap, depth + 1, left_box, left_centroids);
@@ -224,6 +225,9 @@ class SpatialSplitBuilder {
       build_right();
     }
   }
+
+  /// The build is over: progress hears its end.
+  void finish() const { interrupt_.finish(); }
 
  private:
   static void make_leaf(BuildNode& out, std::size_t begin, std::size_t n) {
@@ -366,7 +370,9 @@ class SpatialSplitBuilder {
   std::vector<PrimRef>& refs_;
   std::span<const Triangle> tris_;
   const SpatialSplitConfig& config_;
-  const InterruptCheck interrupt_{config_.interrupt, "build()"};
+  // Credits references against the triangles: spatial splits add some, so the share done
+  // nears 1 a little early.
+  const InterruptCheck interrupt_{config_.interrupt, "build()", "bvh2.sbvh", double(tris_.size())};
   ThreadPool& pool_;
   NodeArena& arena_;
   float min_overlap_;
@@ -387,6 +393,7 @@ Bvh2 build_spatial_split(std::vector<PrimRef>& refs, std::span<const Triangle> t
   NodeArena arena(refs.size());
   SpatialSplitBuilder builder(refs, tris, config, pool, arena, box.half_area());
   builder.build(0, 0, n, refs.size(), 1, box, centroids);
+  builder.finish();
   return to_depth_first(arena, refs);
 }
 

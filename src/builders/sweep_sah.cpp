@@ -40,6 +40,7 @@ class SweepSahBuilder {
   }
 
   const std::vector<std::uint32_t>& final_order() const { return order_[0]; }
+  void finish() const { interrupt_.finish(); }
 
   void build(std::uint32_t node, std::size_t begin, std::size_t end, std::size_t depth) {
     const std::size_t n = end - begin;
@@ -81,6 +82,7 @@ class SweepSahBuilder {
     out.count = 0;
     out.axis = static_cast<std::uint8_t>(axis);
     const std::size_t mid = begin + split;
+    interrupt_.credit_small_children(n, split, n - split);
     constexpr std::size_t parallel_threshold = 4096;
     if (n >= parallel_threshold && config_.threads != 1) {
       std::vector<std::function<void()>> halves{
@@ -123,7 +125,7 @@ class SweepSahBuilder {
 
   std::span<const PrimRef> refs_;
   const SweepSahConfig& config_;
-  const InterruptCheck interrupt_{config_.interrupt, "build()"};
+  const InterruptCheck interrupt_{config_.interrupt, "build()", "bvh2.sweep", double(refs_.size())};
   ThreadPool& pool_;
   NodeArena& arena_;
   std::vector<std::uint32_t> order_[3];  // per axis: ref indices sorted by centroid
@@ -141,6 +143,7 @@ Bvh2 build_sweep_sah(std::span<PrimRef> refs, const SweepSahConfig& config, Thre
   {
     SweepSahBuilder builder(refs, config, pool, arena);
     builder.build(0, 0, refs.size(), 1);
+    builder.finish();
     ordered.reserve(refs.size());
     for (std::uint32_t i : builder.final_order()) ordered.push_back(refs[i]);
   }

@@ -415,7 +415,9 @@ Bvh2 optimize_reinsertion(const Bvh2& bvh, const ReinsertionConfig& config, Thre
   Optimizer opt(from_bvh2(bvh), config.costs, limit);
   const double before = opt.sah();
   // Asked between batches and every 64 moves: also where an interrupt stops the work.
-  const InterruptCheck interrupt(config.interrupt, "build()");
+  // Progress is a share of the iteration limit; without one the end is not known in advance.
+  const InterruptCheck interrupt(config.interrupt, "build()", "bvh2.optimized",
+                                 double(config.max_iterations));
   const auto out_of_time = [&] {
     interrupt.check();
     return config.time_budget_seconds > 0 && elapsed() >= config.time_budget_seconds;
@@ -436,12 +438,14 @@ Bvh2 optimize_reinsertion(const Bvh2& bvh, const ReinsertionConfig& config, Thre
                         cost_per_area / sah;
     sah *= 1 - gain;
     ++iterations;
+    interrupt.done(1);
     // Gains below 1e-9 are rounding, not progress (with min_relative_gain = 0 too).
     const bool better = gain > 1e-9;
     poor_batches = better && gain >= config.min_relative_gain ? 0 : poor_batches + 1;
     if (poor_batches == patience) break;
   }
   HITSCAN_ASSERT(opt.depth() <= limit);
+  interrupt.finish();
   // The margin keeps a gain lost in summation order (the metric sums in another order) from
   // ever reporting a worse tree as better.
   const double after = opt.sah();

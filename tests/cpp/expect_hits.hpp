@@ -180,6 +180,8 @@ inline std::string structure_test_name(const ::testing::TestParamInfo<std::strin
 
 /// Every registered structure and, for structures with kernels per instruction set, each other
 /// kernel this CPU runs, as "bvh8@avx2" (the plain name runs the auto-chosen, widest, kernel).
+/// Sanitizer builds run each kernel and each collapse source once across bvh4 and bvh8 (the
+/// widths share their template code): a third of the sanitizer phase went to the repeats.
 inline std::vector<std::string> structure_variants() {
   const float v[] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
   const std::int32_t f[] = {0, 1, 2};
@@ -192,11 +194,18 @@ inline std::vector<std::string> structure_variants() {
     const AccelStats s = Accel::build(tiny, o).stats();
     if (name == "bvh2.optimized") out.push_back(name + "+bvh2.sbvh");
     if (s.kernel.empty()) continue;
-    for (const std::string& isa : kernels())
-      if (isa != s.kernel) out.push_back(name + "@" + isa);
+    // The other kernels; in slow builds bvh4 takes the narrow ones and bvh8 the wide ones.
+    const std::vector<std::string> isas = kernels();
+    for (std::size_t i = 0; i < isas.size(); ++i) {
+      const bool narrow = i < isas.size() / 2;
+      if (isas[i] != s.kernel && (!slow_build || narrow == (name == "bvh4")))
+        out.push_back(name + "@" + isas[i]);
+    }
     // Wide trees collapsed from the binary trees that differ most from each other.
     for (const char* from : {"bvh2.binned", "bvh2.sbvh", "bvh2.optimized"})
-      if (from != BuildOptions{}.collapse_from) out.push_back(name + "+" + from);
+      if (from != BuildOptions{}.collapse_from &&
+          (!slow_build || (name == "bvh4") == (std::string(from) == "bvh2.sbvh")))
+        out.push_back(name + "+" + from);
   }
   return out;
 }

@@ -6,6 +6,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <stdexcept>
 #include <string>
 #include <thread>
 #include <vector>
@@ -151,6 +152,87 @@ TEST(Interrupt, ReinsertionStops) {
   EXPECT_THROW((void)optimize_reinsertion(bvh, config, ThreadPool::global()), Error);
   interrupt.stop = false;  // the same config, not stopped: runs to the end
   EXPECT_NO_THROW((void)optimize_reinsertion(bvh, config, ThreadPool::global()));
+}
+
+// Interrupt::progress: each stage of a build is heard in order, on the calling thread, with
+// shares that start at 0 (the root's check), never fall and end at exactly 1.
+TEST(Progress, EachBuilderReportsItsStagesInOrderOnTheCallingThread) {
+  const Scene scene = random_soup(slow_build ? 10000 : 40000, 5, 0.02f);
+  struct Case {
+    BuildOptions options;
+    std::vector<std::string> stages;
+  };
+  std::vector<Case> cases;
+  for (const char* name : {"bvh2.median", "bvh2.sweep", "bvh2.binned", "bvh2.sbvh", "kdtree.sah"}) {
+    BuildOptions o;
+    o.structure = name;
+    cases.push_back({o, {name}});
+  }
+  BuildOptions optimized;
+  optimized.structure = "bvh2.optimized";
+  optimized.optimize_iterations = 3;  // a known end: shares of 3 iterations
+  cases.push_back({optimized, {"bvh2.binned", "bvh2.optimized"}});
+  BuildOptions wide;  // the default: optimised until it converges, so -1 until the end
+  cases.push_back({wide, {"bvh2.binned", "bvh2.optimized"}});
+
+  for (const Case& c : cases) {
+    for (unsigned threads : {1u, 0u}) {
+      SCOPED_TRACE(c.options.structure + ", threads " + std::to_string(threads));
+      struct Report {
+        std::string stage;
+        double done;
+        std::thread::id thread;
+      };
+      std::vector<Report> reports;  // written by the calling thread only
+      Interrupt interrupt;
+      interrupt.progress = [&](const char* stage, double done) {
+        reports.push_back({stage, done, std::this_thread::get_id()});
+      };
+      BuildOptions o = c.options;
+      o.threads = threads;
+      o.interrupt = &interrupt;
+      (void)Accel::build(scene.mesh(), o);
+
+      std::vector<std::string> stages;
+      for (const Report& r : reports) {
+        EXPECT_EQ(r.thread, std::this_thread::get_id());
+        if (stages.empty() || stages.back() != r.stage) stages.push_back(r.stage);
+      }
+      EXPECT_EQ(stages, c.stages);  // in order, each heard once as a run
+      for (std::size_t i = 0; i < reports.size(); ++i) {
+        const Report& r = reports[i];
+        const bool last_of_stage = i + 1 == reports.size() || reports[i + 1].stage != r.stage;
+        const bool first_of_stage = i == 0 || reports[i - 1].stage != r.stage;
+        if (last_of_stage) {
+          EXPECT_EQ(r.done, 1.0) << r.stage;
+          continue;
+        }
+        if (c.options.optimize_iterations == 0 && r.stage == "bvh2.optimized") {
+          EXPECT_EQ(r.done, -1.0);
+          continue;
+        }
+        if (first_of_stage) {
+          EXPECT_EQ(r.done, 0.0) << r.stage;
+        } else {
+          EXPECT_GE(r.done, reports[i - 1].done) << r.stage;
+        }
+        EXPECT_GE(r.done, 0.0);
+        EXPECT_LT(r.done, 1.0);
+      }
+    }
+  }
+}
+
+// A progress callback that throws ends the build with its exception, and nothing is left.
+TEST(Progress, ACallbackThatThrowsEndsTheBuild) {
+  const Scene scene = random_soup(20000, 6);
+  Interrupt interrupt;
+  interrupt.progress = [](const char*, double) { throw std::runtime_error("enough"); };
+  BuildOptions o;
+  o.interrupt = &interrupt;
+  EXPECT_THROW((void)Accel::build(scene.mesh(), o), std::runtime_error);
+  interrupt.progress = nullptr;
+  EXPECT_NO_THROW((void)Accel::build(scene.mesh(), o));
 }
 
 }  // namespace

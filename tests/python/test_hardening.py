@@ -235,3 +235,42 @@ def test_shared_scenes_fail_instead_of_skipping_in_ci(monkeypatch, tmp_path):
     monkeypatch.setenv("CI", "false")
     with pytest.raises(pytest.skip.Exception):
         conftest.shared_scene("bunny.ply")
+
+
+def test_build_progress_reports_each_stage_in_order_and_ends_at_one():
+    v, f = random_soup(np.random.default_rng(3), 40000, 0.02)
+    heard = []
+    scene = hitscan.build(v, f, progress=lambda stage, done: heard.append((stage, done)),
+                          optimize_iterations=3)
+    assert scene.intersect([[0, 0, -5]], [[0, 0, 1]]).hit.shape == (1,)
+    stages = [s for i, (s, _) in enumerate(heard) if i == 0 or heard[i - 1][0] != s]
+    assert stages == ["bvh2.binned", "bvh2.optimized"]
+    for stage in stages:
+        shares = [d for s, d in heard if s == stage]
+        assert shares[-1] == 1.0
+        assert all(0.0 <= d <= 1.0 for d in shares)
+        assert shares == sorted(shares)
+
+
+def test_a_progress_callback_that_raises_stops_the_build_with_its_exception():
+    v, f = random_soup(np.random.default_rng(4), 20000, 0.02)
+
+    class Enough(Exception):
+        pass
+
+    def stop(stage, done):
+        raise Enough(stage)
+
+    with pytest.raises(Enough, match="bvh2.binned"):
+        hitscan.build(v, f, progress=stop)
+    with pytest.raises(hitscan.HitscanError, match="progress"):
+        hitscan.build(v, f, progress="yes")
+    assert hitscan.build(v, f, progress=True).structure == "bvh8"  # the bar, on stderr
+
+
+def test_cli_stats_draws_build_bars_on_a_terminal_only(tmp_path):
+    """Without a terminal (CI, pipes) stats prints its table and no bar."""
+    out = subprocess.run([sys.executable, "-m", "hitscan", "stats", "bunny", "--structures",
+                          "bvh2.binned"], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "bvh2.binned" in out.stdout and "%|" not in out.stderr
