@@ -89,8 +89,9 @@ class Accel {
                         const CounterBatchView& counters, const QueryOptions& options = {}) const;
 
   /// Build figures and tree quality. The first call computes EPO (about a second per million
-  /// triangles); later calls return the cached figures.
-  AccelStats stats() const;
+  /// triangles); later calls return the cached figures. An interrupted first call (see
+  /// Interrupt; EPO is checked every 1024 triangles) throws and caches nothing.
+  AccelStats stats(Interrupt* interrupt = nullptr) const;
   const Mesh& mesh() const;
 
   /// Every node of the stored tree, depth first (a node before its children), root first;

@@ -237,7 +237,8 @@ void bind_accel(nb::module_& m) {
         // The first call computes the tree's quality metrics (EPO: seconds on millions of
         // triangles), without the GIL so that other Python threads run meanwhile.
         AccelStats s;
-        PythonCall("stats()").run([&] { s = self.stats(); });
+        PythonCall call("stats()");
+        call.run([&] { s = self.stats(call.interrupt()); });
         nb::dict d;
         d["structure"] = s.structure;
         d["kernel"] = s.kernel.empty() ? nb::none() : nb::cast(s.kernel);

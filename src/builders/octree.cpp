@@ -9,6 +9,7 @@
 
 #include "geometry/triangle_box.hpp"
 #include "hitscan/error.hpp"
+#include "parallel/interrupt.hpp"
 
 namespace hitscan {
 
@@ -57,7 +58,9 @@ class OctreeBuilder {
     // involved, a few 2^-24 of them) and the triangle test's (a few ulps of the coordinates).
     out_.pad = std::max(0x1p-18f * 2.0f * half,
                         0x1p-19f * std::max(max_abs(out_.root.lo), max_abs(out_.root.hi)));
+    root_volume_ = volume(out_.root);
     build_node(0, out_.root, ids, 1);
+    interrupt_.finish();
   }
 
  private:
@@ -79,9 +82,13 @@ class OctreeBuilder {
                   std::uint32_t depth) {
     const float pad = out_.pad;
     const Vec3f ext = cell.extent();
+    const bool checked = ids.size() >= interrupt_node_size;
+    if (checked) interrupt_.check();
     if (ids.size() <= config_.max_leaf_size || depth >= config_.max_depth ||
-        std::min({ext.x, ext.y, ext.z}) < 8.0f * pad)
+        std::min({ext.x, ext.y, ext.z}) < 8.0f * pad) {
+      if (checked) credit(cell);
       return make_leaf(node, ids);
+    }
 
     std::array<std::vector<std::uint32_t>, 8> kids;
     std::array<Aabb, 8> grown;  // the children's reference boxes
@@ -114,15 +121,23 @@ class OctreeBuilder {
       if (!kids[c].empty()) mask |= 1u << c;
     }
     // No child is smaller, and copies were made: cutting further only multiplies references.
-    if (largest == ids.size() && total > ids.size()) return make_leaf(node, ids);
+    if (largest == ids.size() && total > ids.size()) {
+      if (checked) credit(cell);
+      return make_leaf(node, ids);
+    }
     // The children must save a line through this cell a quarter of the leaf's work (each
     // child's area is a quarter of the cell's). Smaller gains come from triangles larger than
     // the cell, overlapping each other: every cut copies most of them to 4 children again
     // and again, for little less work per level, down to the depth limit.
     const double split_cost = 0.25 * (double(config_.traversal_cost) * std::popcount(mask) +
                                       double(config_.intersection_cost) * double(total));
-    if (split_cost >= 0.75 * double(config_.intersection_cost) * double(ids.size()))
+    if (split_cost >= 0.75 * double(config_.intersection_cost) * double(ids.size())) {
+      if (checked) credit(cell);
       return make_leaf(node, ids);
+    }
+    if (checked)  // the children no check will see again, the empty ones included
+      for (int c = 0; c < 8; ++c)
+        if (kids[c].size() < interrupt_node_size) credit(octree_child_box(cell, c));
 
     std::vector<std::uint32_t>().swap(ids);  // free the parent's list before recursing
     if (out_.nodes.size() + 8 > config_.max_indices)
@@ -138,10 +153,21 @@ class OctreeBuilder {
     }
   }
 
+  static double volume(const Aabb& b) {
+    const Vec3f e = b.extent();
+    return double(e.x) * double(e.y) * double(e.z);
+  }
+  // Progress counts space, as for the kd-tree: a cell's children partition its volume.
+  void credit(const Aabb& cell) const {
+    if (root_volume_ > 0) interrupt_.done(volume(cell) / root_volume_);
+  }
+
   std::span<const Triangle> tris_;
   OctreeConfig config_;
+  const InterruptCheck interrupt_{config_.interrupt, "build()", "octree", 1.0};
   Octree& out_;
   std::vector<Aabb> boxes_;
+  double root_volume_ = 0;
 };
 
 }  // namespace

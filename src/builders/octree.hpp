@@ -8,6 +8,7 @@
 #include <span>
 
 #include "geometry/triangle.hpp"
+#include "hitscan/options.hpp"
 #include "layouts/octree.hpp"
 
 namespace hitscan {
@@ -25,6 +26,8 @@ struct OctreeConfig {
   /// Most nodes and triangle references: the layout's 32-bit indices (smaller in tests, to
   /// reach the check that a mesh past them fails with an Error rather than a corrupt tree).
   std::size_t max_indices = 0xffffffffu;
+  /// Optional: checked at the cells of at least interrupt_node_size triangles.
+  Interrupt* interrupt = nullptr;
 };
 
 /// tris: make_triangles(mesh), in mesh order (prim_ids index them). Degenerate triangles (NaN

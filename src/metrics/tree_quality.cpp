@@ -1,5 +1,7 @@
 #include "metrics/tree_quality.hpp"
 
+#include "parallel/interrupt.hpp"
+
 #include <algorithm>
 #include <cmath>
 
@@ -100,7 +102,8 @@ double clipped_area(const Triangle& tri, const Aabb& box) {
 }
 
 double end_point_overlap(const Bvh2& bvh, std::span<const Triangle> leaf_tris,
-                         const SahCosts& costs, ThreadPool& pool, unsigned threads) {
+                         const SahCosts& costs, ThreadPool& pool, unsigned threads,
+                         Interrupt* interrupt) {
   if (bvh.nodes.empty()) return 0.0;
   // Range of prim_ids positions below each node (children follow their parent, so a reverse
   // pass sees children first).
@@ -139,9 +142,10 @@ double end_point_overlap(const Bvh2& bvh, std::span<const Triangle> leaf_tris,
   constexpr std::size_t grain = 1024;
   const std::size_t chunks = (std::size_t(prims) + grain - 1) / grain;
   std::vector<double> partial(chunks, 0.0);
+  const InterruptCheck check(interrupt, "stats()");
   pool.parallel_for(chunks, 1, threads, [&](std::size_t c0, std::size_t c1) {
     std::vector<std::uint32_t> stack;
-    for (std::size_t c = c0; c < c1; ++c) {
+    for (std::size_t c = c0; c < c1 && !check.stopped(); ++c) {
       double sum = 0;
       for (std::size_t p = c * grain; p < std::min<std::size_t>(prims, (c + 1) * grain); ++p) {
         if (area[p] == 0) continue;
@@ -169,6 +173,7 @@ double end_point_overlap(const Bvh2& bvh, std::span<const Triangle> leaf_tris,
       partial[c] = sum;
     }
   });
+  check.check();
   double sum = 0;
   for (double p : partial) sum += p;  // in chunk order: the same figure for any thread count
   return sum / total_area;

@@ -9,6 +9,7 @@
 
 #include "builders/cost_model.hpp"
 #include "geometry/triangle.hpp"
+#include "hitscan/options.hpp"
 #include "layouts/bvh2.hpp"
 #include "layouts/bvhn.hpp"
 #include "parallel/thread_pool.hpp"
@@ -27,9 +28,10 @@ double expected_node_visits(const Bvh2& bvh);
 /// C_n = C_node for inner nodes and C_triangle * count for leaves; a triangle referenced from
 /// several leaves counts once, below every node above any of them. leaf_tris[k] is the triangle
 /// of bvh.prim_ids[k]; each subtree must own a contiguous range of prim_ids (all BVH2 builders
-/// here guarantee it).
+/// here guarantee it). `interrupt` (may be null) is checked every 1024 triangles.
 double end_point_overlap(const Bvh2& bvh, std::span<const Triangle> leaf_tris,
-                         const SahCosts& costs, ThreadPool& pool, unsigned threads);
+                         const SahCosts& costs, ThreadPool& pool, unsigned threads,
+                         Interrupt* interrupt = nullptr);
 
 struct TreeShape {
   std::size_t max_depth = 0;

@@ -199,9 +199,10 @@ std::vector<std::string> kernels() {
   return names;
 }
 
-AccelStats Accel::stats() const {
-  std::call_once(impl_->quality_once, [this] {
-    impl_->structure->fill_quality(impl_->stats, ThreadPool::global());
+AccelStats Accel::stats(Interrupt* interrupt) const {
+  // An exception leaves the flag unset: the next call computes the figures again.
+  std::call_once(impl_->quality_once, [this, interrupt] {
+    impl_->structure->fill_quality(impl_->stats, ThreadPool::global(), interrupt);
   });
   return impl_->stats;
 }

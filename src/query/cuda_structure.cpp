@@ -80,8 +80,8 @@ class CudaBvh2Structure final : public Structure {
     s.extra["gpu_sort_rays"] = config_.sort_rays ? 1.0 : 0.0;
     s.extra["gpu_persistent"] = config_.persistent ? 1.0 : 0.0;
   }
-  void fill_quality(AccelStats& s, ThreadPool& pool) const override {
-    s.epo = end_point_overlap(bvh_, leaf_tris_, costs_, pool, threads_);
+  void fill_quality(AccelStats& s, ThreadPool& pool, Interrupt* interrupt) const override {
+    s.epo = end_point_overlap(bvh_, leaf_tris_, costs_, pool, threads_, interrupt);
   }
   // The tree the flattened layout was made from: the same boxes (tested in test_cuda_host).
   std::vector<NodeBox> node_boxes(const std::string&) const override {

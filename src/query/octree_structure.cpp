@@ -22,6 +22,7 @@ class OctreeStructure final : public RayByRayStructure<OctreeStructure> {
     config.max_leaf_size = options.max_leaf_size;
     config.traversal_cost = options.traversal_cost;
     config.intersection_cost = options.intersection_cost;
+    config.interrupt = options.interrupt;
     if (mesh.triangle_count() > 0) config.cover = {mesh.bounds_min(), mesh.bounds_max()};
     tree_ = build_octree(tris, config);
     leaf_tris_.resize(tree_.prim_ids.size());

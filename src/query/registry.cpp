@@ -81,8 +81,8 @@ class Bvh2Structure final : public RayByRayStructure<Bvh2Structure> {
     s.predicted_triangles_per_ray = sah_cost(bvh_, {0.0f, 1.0f});
     s.extra["references_per_triangle"] = double(bvh_.prim_ids.size()) / double(triangles_);
   }
-  void fill_quality(AccelStats& s, ThreadPool& pool) const override {
-    s.epo = end_point_overlap(bvh_, leaf_tris_, costs_, pool, threads_);
+  void fill_quality(AccelStats& s, ThreadPool& pool, Interrupt* interrupt) const override {
+    s.epo = end_point_overlap(bvh_, leaf_tris_, costs_, pool, threads_, interrupt);
   }
   std::vector<NodeBox> node_boxes(const std::string&) const override {
     return hitscan::node_boxes(bvh_);

@@ -33,7 +33,8 @@ class Structure {
   /// Fills the node/leaf/depth/memory and cheap quality fields of stats, at build time.
   virtual void fill_stats(AccelStats& stats) const = 0;
   /// Fills the expensive quality figures (EPO); called once, on the first stats() request.
-  virtual void fill_quality(AccelStats& /*stats*/, ThreadPool& /*pool*/) const {}
+  virtual void fill_quality(AccelStats& /*stats*/, ThreadPool& /*pool*/,
+                            Interrupt* /*interrupt*/) const {}
   /// The stored tree's nodes, depth first, root depth 0 (Accel::node_boxes). The default is
   /// for structures that store no tree: it throws hitscan::Error naming `name`.
   virtual std::vector<NodeBox> node_boxes(const std::string& name) const;

@@ -124,7 +124,7 @@ TEST(Interrupt, BuildsStopSoonAfterTheFlag) {
   const Scene scene = random_soup(slow_build ? 30000 : 200000, 4, 0.05f);
   const Mesh mesh = scene.mesh();
   for (const char* structure :
-       {"bvh2.binned", "bvh2.sbvh", "kdtree.sah", "bvh2.median", "bvh2.sweep", "bvh8"}) {
+       {"bvh2.binned", "bvh2.sbvh", "kdtree.sah", "bvh2.median", "bvh2.sweep", "bvh8", "octree"}) {
     SCOPED_TRACE(structure);
     Interrupt interrupt;
     BuildOptions options;
@@ -154,6 +154,30 @@ TEST(Interrupt, ReinsertionStops) {
   EXPECT_NO_THROW((void)optimize_reinsertion(bvh, config, ThreadPool::global()));
 }
 
+// The first stats() computes EPO, seconds on large trees: it stops too, caches nothing, and
+// the next call computes the same figures as an uninterrupted one.
+TEST(Interrupt, FirstStatsStopsAndCachesNothing) {
+  const Scene scene = random_soup(slow_build ? 20000 : 200000, 8, 0.02f);
+  const Accel accel = Accel::build(scene.mesh(), {"bvh2.binned"});
+  Interrupt interrupt;
+  interrupt.stop = true;
+  try {
+    (void)accel.stats(&interrupt);
+    ADD_FAILURE() << "stats() ran to the end though stopped";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ErrorCode::interrupted);
+    EXPECT_NE(std::string(e.what()).find("stats()"), std::string::npos) << e.what();
+  }
+  const double epo = accel.stats().epo;
+  EXPECT_GT(epo, 0.0);
+  EXPECT_EQ(epo, Accel::build(scene.mesh(), {"bvh2.binned"}).stats().epo);
+  const Accel fresh = Accel::build(scene.mesh(), {"bvh2.binned"});
+  Interrupt later;
+  const double late = seconds_to_stop(later, std::chrono::milliseconds(50),
+                                      [&] { (void)fresh.stats(&later); });
+  EXPECT_LT(late, 0.5 * time_scale);
+}
+
 // Interrupt::progress: each stage of a build is heard in order, on the calling thread, with
 // shares that start at 0 (the root's check), never fall and end at exactly 1.
 TEST(Progress, EachBuilderReportsItsStagesInOrderOnTheCallingThread) {
@@ -163,7 +187,8 @@ TEST(Progress, EachBuilderReportsItsStagesInOrderOnTheCallingThread) {
     std::vector<std::string> stages;
   };
   std::vector<Case> cases;
-  for (const char* name : {"bvh2.median", "bvh2.sweep", "bvh2.binned", "bvh2.sbvh", "kdtree.sah"}) {
+  for (const char* name : {"bvh2.median", "bvh2.sweep", "bvh2.binned", "bvh2.sbvh", "kdtree.sah",
+                           "octree"}) {
     BuildOptions o;
     o.structure = name;
     cases.push_back({o, {name}});

@@ -69,6 +69,13 @@ if what == "build":
     centres = np.repeat(rng.random((1_000_000, 3)), 3, axis=0)  # 1M small triangles
     v, f = centres + rng.random((3_000_000, 3)) * 0.02, np.arange(3_000_000).reshape(-1, 3)
     call = lambda: hitscan.build(v, f)
+elif what == "stats":
+    # the first stats() of a binary tree computes EPO: about 4 s per million triangles
+    centres = np.repeat(rng.random((1_000_000, 3)), 3, axis=0)
+    v, f = centres + rng.random((3_000_000, 3)) * 0.02, np.arange(3_000_000).reshape(-1, 3)
+    scene = hitscan.build(v, f, structure="bvh2.binned")
+    o, d = np.full((1000, 3), 0.5), rng.normal(size=(1000, 3))
+    call = scene.stats
 else:
     scene = hitscan.build(rng.random((30_000, 3)), np.arange(30_000).reshape(-1, 3))
     n = 40_000_000
@@ -91,7 +98,7 @@ if what != "build":
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="SIGINT to a child process")
-@pytest.mark.parametrize("what", ["intersect", "occluded", "build"])
+@pytest.mark.parametrize("what", ["intersect", "occluded", "build", "stats"])
 def test_ctrl_c_interrupts_promptly_and_leaves_the_scene_usable(what):
     child = subprocess.Popen([sys.executable, "-c", CTRL_C_CHILD, what], stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True)
