@@ -222,6 +222,44 @@ def correlations(pts) -> dict:
             for k, g in groups.items()}
 
 
+def _rms_relative(pairs) -> float | None:
+    """rms of (predicted - measured) / measured over the pairs with both."""
+    err = [(p - m) / m for p, m in pairs if p is not None and m]
+    return float(np.sqrt(np.mean(np.square(err)))) if err else None
+
+
+#: How the out-of-sample check holds points out: by scene, then by ray kind.
+HOLDOUTS = ("scene", "kind")
+
+
+def out_of_sample(pts, by: str) -> dict | None:
+    """The model scored on points it was not fitted on: for each value of `by` ("scene" or
+    "kind"), the costs are fitted on the modelled points of the other values and predict this
+    one's (leave one out). Returns {"by", "groups", "points", "in_sample", "out_of_sample"},
+    each sample {"time": _agreement, "rms_relative_error"} over the same points (those whose
+    family the other groups also measured), in-sample with the costs fitted on every point;
+    None with fewer than two groups."""
+    pts = [p for p in pts if p["modelled"]]
+    groups = list(dict.fromkeys(p[by] for p in pts))
+    if len(groups) < 2:
+        return None
+    everything = fit_costs(pts)
+    pairs_in, pairs_out = [], []
+    for g in groups:
+        costs = fit_costs([p for p in pts if p[by] != g])
+        for p in (p for p in pts if p[by] == g and p["family"] in costs):
+            pairs_in.append((_time(everything[p["family"]], p["predicted_nodes"],
+                                   p["predicted_triangles"]), p["measured_ns"]))
+            pairs_out.append((_time(costs[p["family"]], p["predicted_nodes"],
+                                    p["predicted_triangles"]), p["measured_ns"]))
+
+    def score(pairs):
+        return {"time": _agreement(pairs), "rms_relative_error": _rms_relative(pairs)}
+
+    return {"by": by, "groups": groups, "points": len(pairs_out),
+            "in_sample": score(pairs_in), "out_of_sample": score(pairs_out)}
+
+
 def save_costs(path, costs: dict, fitted_on=()) -> None:
     """Write fitted costs as JSON, with this machine's description and the scenes fitted on."""
     with open(path, "w") as f:
@@ -333,6 +371,7 @@ def analyse(results, costs: dict | None = None, costs_file: dict | None = None,
             "costs": costs, "costs_source": "fitted" if fitted else "given",
             "costs_machine": None if fitted else (costs_file or {}).get("machine"),
             "points": pts, "correlations": corr,
+            "out_of_sample": {by: out_of_sample(pts, by) for by in HOLDOUTS} if fitted else {},
             "correlations_by_scene": {s: correlations([p for p in pts if p["scene"] == s])
                                       for s in scenes},
             "notes": notes}
@@ -344,6 +383,26 @@ def _pair(measured, predicted) -> str:
 
 def _stat(x) -> str:
     return "-" if x is None else f"{x:.3f}"
+
+
+def _holdout_lines(held: dict) -> list[str]:
+    """The out-of-sample table of format_report: in-sample and leave-one-out side by side."""
+    rows = []
+    for by, h in held.items():
+        if h is None:
+            continue
+        i, o = h["in_sample"], h["out_of_sample"]
+        rows.append([f"one {by} left out ({len(h['groups'])})", str(h["points"]),
+                     _stat(i["time"]["r_log"]), _stat(o["time"]["r_log"]),
+                     _stat(i["time"]["median_ratio"]), _stat(o["time"]["median_ratio"]),
+                     _stat(i["rms_relative_error"]), _stat(o["rms_relative_error"])])
+    if not rows:
+        return []
+    return ["", "predicted time, in sample (costs fitted on every point) and out of sample "
+            "(costs fitted without the scene or ray kind predicted), on the same points; "
+            "rms error: of (predicted - measured) / measured"] + _table(
+        ["held out", "points", "r(log) in", "r(log) out", "median in", "median out",
+         "rms error in", "rms error out"], rows)
 
 
 def format_report(analysis: dict, costs_path=None) -> str:
@@ -403,6 +462,7 @@ def format_report(analysis: dict, costs_path=None) -> str:
         lines += _table(["scene", "points", *head[2:]],
                         [row for s, c in analysis["correlations_by_scene"].items()
                          for row in corr_rows({s: c["all"]})])
+    lines += _holdout_lines(analysis.get("out_of_sample") or {})
     lines += ["", "the model assumes whole lines through the root box, uniform from outside, "
               "never stopping at a hit"]
     lines += [f"note: {n}" for n in analysis["notes"]]

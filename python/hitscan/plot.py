@@ -92,8 +92,12 @@ def cost_figure(analysis: dict, path) -> None:
     handles.append(Line2D([], [], color="0.6", lw=1, label="predicted = measured"))
     fig.legend(handles=handles, loc="outside right upper", frameon=False)
     all_time = analysis["correlations"]["all"]["time"]
+    held = [f"one {by} out {_r_text(h['out_of_sample']['time'])}"
+            for by, h in (analysis.get("out_of_sample") or {}).items() if h is not None]
     fig.suptitle("cost model vs time at 1 thread: " + _r_text(all_time) + " over "
-                 f"{all_time['points']} points (costs {analysis['costs_source']})")
+                 f"{all_time['points']} points (costs {analysis['costs_source']})"
+                 + ("\nout of sample (costs fitted without what is predicted): "
+                    + ", ".join(held) if held else ""))
     fig.savefig(path, dpi=110, bbox_inches="tight")  # equal aspect can push labels out
 
 

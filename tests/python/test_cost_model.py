@@ -131,6 +131,34 @@ def test_correlations_of_a_perfect_model():
     assert c["primary"]["time"]["points"] == 2 and c["primary"]["time"]["r"] is None  # < 3
 
 
+
+def test_out_of_sample_uses_costs_fitted_without_the_group_it_predicts():
+    """Two scenes whose machines differ (costs x1 and x3): in sample, one fit spans both and
+    errs on each; leaving a scene out, its points get the other scene's costs: 3x off (or 1/3),
+    which the out-of-sample error must show."""
+    base = (5.0, 12.0, 4.0)
+    preds = {"bvh2.binned": (30, 5), "bvh2.sweep": (28, 6), "bvh2.median": (40, 9)}
+    a_res = fake_result({"bvh2": base}, preds, "a.ply", seed=1)
+    b_res = fake_result({"bvh2": tuple(3 * c for c in base)}, preds, "b.ply", seed=2)
+    pts = cost_model.points([a_res, b_res])
+    for p in pts:  # exact counts: the only error left is the costs'
+        p["predicted_nodes"], p["predicted_triangles"] = p["measured_nodes"], p["measured_triangles"]
+    held = cost_model.out_of_sample(pts, "scene")
+    assert held["groups"] == ["a.ply", "b.ply"] and held["points"] == 24
+    # Out of sample: a's points predicted 3x too high (error 2), b's 3x too low (error 2/3).
+    assert held["out_of_sample"]["rms_relative_error"] == pytest.approx(
+        np.sqrt((2.0 ** 2 + (2 / 3) ** 2) / 2), rel=1e-6)
+    assert held["in_sample"]["rms_relative_error"] < held["out_of_sample"]["rms_relative_error"]
+    # Held out by ray kind, the costs are the same for every kind of one scene: a fit on the
+    # other kinds of both scenes is the in-sample fit, so both errors agree.
+    by_kind = cost_model.out_of_sample(pts, "kind")
+    assert by_kind["out_of_sample"]["rms_relative_error"] == pytest.approx(
+        by_kind["in_sample"]["rms_relative_error"], rel=0.2)
+    assert cost_model.out_of_sample([p for p in pts if p["scene"] == "a.ply"], "scene") is None
+    text = cost_model.format_report(cost_model.analyse([a_res, b_res]))
+    assert "one scene left out (2)" in text and "one kind left out (4)" in text
+
+
 def test_family():
     assert cost_model.family("bvh2.sbvh") == "bvh2"
     assert cost_model.family("bvh2.optimized+bvh2.sbvh") == "bvh2"
