@@ -97,7 +97,8 @@ def rays(draw):
     out = draw(hnp.arrays(draw(st.sampled_from([np.float32, np.float64])), (6, 3),
                           elements=st.floats(-5, 5, width=32)))
     if draw(st.booleans()):
-        out[draw(st.integers(0, 5)), draw(st.integers(0, 2))] = draw(st.sampled_from(SPECIAL))
+        with np.errstate(over="ignore"):  # 1e39 into float32 is meant to become inf
+            out[draw(st.integers(0, 5)), draw(st.integers(0, 2))] = draw(st.sampled_from(SPECIAL))
     return out
 
 
