@@ -26,6 +26,9 @@ add_library(hitscan STATIC
   query/mesh.cpp
   query/validate_input.cpp
   query/node_boxes.cpp
+  query/naive_structure.cpp
+  query/bvh2_structure.cpp
+  query/wide_structure.cpp
   query/registry.cpp
   query/accel.cpp
   query/memory_check.cpp

@@ -40,13 +40,6 @@ struct AccelStats {
   std::map<std::string, double> extra;
 };
 
-/// Per-ray work counters, filled by the *_counted queries: count entries each.
-struct CounterBatchView {
-  std::uint32_t* nodes_visited = nullptr;     // nodes whose box the ray entered
-  std::uint32_t* boxes_tested = nullptr;      // ray/box tests
-  std::uint32_t* triangles_tested = nullptr;  // ray/triangle tests
-};
-
 /// One node of a stored tree, as Accel::node_boxes() lists them. For BVHs the box bounds what
 /// lies under the node; for kd-trees and octrees it is the node's cell.
 struct NodeBox {

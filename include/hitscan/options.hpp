@@ -45,6 +45,8 @@ struct BuildOptions {
   /// gives shallower trees with bigger leaves.
   float traversal_cost = 1.0f;
   /// SAH cost of one ray/triangle test (> 0). Only its ratio to traversal_cost matters.
+  /// kdtree.sah builds and reports with its own constants instead (Wald and Havran's
+  /// K_T = 15, K_I = 20: 0.75 and 1), which AccelStats names.
   float intersection_cost = 1.0f;
   /// bvh2.sbvh: spatial splits are tried at nodes whose object split leaves children that
   /// overlap by more than this fraction of the root's surface area (0..1; 0 = everywhere,

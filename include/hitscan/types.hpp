@@ -46,4 +46,11 @@ struct HitBatchView {
   float* v = nullptr;
 };
 
+/// Per-ray work counters, filled by the *_counted queries: count entries each.
+struct CounterBatchView {
+  std::uint32_t* nodes_visited = nullptr;     // nodes whose box the ray entered
+  std::uint32_t* boxes_tested = nullptr;      // ray/box tests
+  std::uint32_t* triangles_tested = nullptr;  // ray/triangle tests
+};
+
 }  // namespace hitscan

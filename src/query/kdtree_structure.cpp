@@ -73,9 +73,8 @@ KdMailbox next_mailbox(std::size_t triangles) {
 
 class KdTreeStructure final : public RayByRayStructure<KdTreeStructure> {
  public:
-  KdTreeStructure(const Mesh& mesh, const BuildOptions& options)
-      : traversal_cost_(options.traversal_cost), intersection_cost_(options.intersection_cost),
-        triangles_(mesh.triangle_count()) {
+  explicit KdTreeStructure(const Mesh& mesh, const BuildOptions& options)
+      : triangles_(mesh.triangle_count()) {
     // Built sequentially whatever options.threads says: the same tree for any thread count.
     const std::vector<Triangle> tris = make_triangles(mesh);
     KdTreeSahConfig config;
@@ -105,8 +104,13 @@ class KdTreeStructure final : public RayByRayStructure<KdTreeStructure> {
     s.epo = std::numeric_limits<double>::quiet_NaN();  // defined for BVHs only
     s.predicted_nodes_per_ray = f.node_area;
     s.predicted_triangles_per_ray = f.leaf_triangle_area;
-    s.sah_cost = double(traversal_cost_) * f.inner_area +
-                 double(intersection_cost_) * f.leaf_triangle_area;
+    // Reported with the constants the tree was built with (Wald and Havran's K_T = 15,
+    // K_I = 20, in units of one triangle test), not BuildOptions' generic ones: these are
+    // the costs the build minimised, and stats() names them.
+    const KdTreeSahConfig built;
+    s.traversal_cost = double(built.traversal_cost) / double(built.intersection_cost);
+    s.intersection_cost = 1.0;
+    s.sah_cost = s.traversal_cost * f.inner_area + s.intersection_cost * f.leaf_triangle_area;
     s.extra["references_per_triangle"] = double(tree_.prim_ids.size()) / double(triangles_);
     s.extra["empty_leaves"] =
         f.leaf_size_histogram.empty() ? 0.0 : double(f.leaf_size_histogram[0]);
@@ -119,7 +123,6 @@ class KdTreeStructure final : public RayByRayStructure<KdTreeStructure> {
  private:
   KdTree tree_;
   std::vector<Triangle> leaf_tris_;
-  float traversal_cost_, intersection_cost_;
   std::size_t triangles_;
 };
 

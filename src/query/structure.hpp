@@ -9,6 +9,7 @@
 #include <type_traits>
 #include <vector>
 
+#include "builders/cost_model.hpp"
 #include "hitscan/accel.hpp"
 #include "parallel/thread_pool.hpp"
 #include "traversal/batch.hpp"
@@ -81,6 +82,11 @@ class RayByRayStructure : public PolicyStructure<RayByRayStructure<Derived>> {
 };
 
 /// One entry of the registry: a stable name, a one-line description, and how to build it.
+/// The SAH costs the build options name: every structure builds and reports with these.
+inline SahCosts sah_costs(const BuildOptions& options) {
+  return {options.traversal_cost, options.intersection_cost};
+}
+
 struct StructureEntry {
   std::string name;
   std::string description;

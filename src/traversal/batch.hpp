@@ -6,7 +6,6 @@
 #include <limits>
 #include <type_traits>
 
-#include "hitscan/accel.hpp"
 #include "hitscan/types.hpp"
 #include "traversal/hit_policy.hpp"
 

@@ -6,7 +6,6 @@
 #include <cstddef>
 #include <cstdint>
 
-#include "hitscan/accel.hpp"
 #include "hitscan/types.hpp"
 #include "layouts/bvhn.hpp"
 #include "simd/cpu.hpp"

@@ -21,6 +21,12 @@ ALLOWED = {
     "query": {"geometry", "parallel", "layouts", "builders", "optimize", "traversal", "metrics",
               "simd", "cuda"},
 }
+# Public headers, layered too: the value types, options and errors are for every module; the
+# API of a built structure (Accel) only for the query layer, which implements it.
+PUBLIC_FOR_ALL = {"hitscan/types.hpp", "hitscan/error.hpp", "hitscan/options.hpp",
+                  "hitscan/mesh.hpp", "hitscan/version.hpp"}
+PUBLIC_ALLOWED = {m: PUBLIC_FOR_ALL | ({"hitscan/accel.hpp", "hitscan/hitscan.hpp"}
+                                       if m == "query" else set()) for m in ALLOWED}
 INCLUDE = re.compile(r'^\s*#\s*include\s*"([^"]+)"', re.M)
 
 
@@ -35,7 +41,10 @@ def test_src_modules_respect_the_dependency_rule():
         assert module in ALLOWED, f"new module src/{module}: add it to ALLOWED and to the docs"
         for inc in includes(path):
             target = inc.split("/")[0]
-            if target in ("hitscan", module) or target in ALLOWED[module]:
+            if target == "hitscan":
+                if inc in PUBLIC_ALLOWED[module]:
+                    continue
+            elif target == module or target in ALLOWED[module]:
                 continue
             violations.append(f"{path.relative_to(ROOT)} includes {inc}")
     assert not violations, "upward or unknown includes:\n" + "\n".join(violations)
@@ -47,6 +56,11 @@ def test_public_headers_and_bindings_include_only_public_headers():
     bad = [f"{p.relative_to(ROOT)} includes {inc}" for p in paths for inc in includes(p)
            if not (inc.startswith("hitscan/") or inc in bindings_own)]
     assert not bad, "\n".join(bad)
+
+
+def test_every_public_header_has_a_rule():
+    headers = {f"hitscan/{p.name}" for p in (ROOT / "include" / "hitscan").glob("*.hpp")}
+    assert headers <= set().union(*PUBLIC_ALLOWED.values()), headers
 
 
 def test_the_rule_can_fail(tmp_path):

@@ -1,0 +1,87 @@
+#include "query/wide_structure.hpp"
+
+#include <limits>
+
+#include "builders/collapse.hpp"
+#include "metrics/tree_quality.hpp"
+#include "query/bvh2_structure.hpp"
+#include "query/node_boxes.hpp"
+#include "traversal/wide.hpp"
+
+namespace hitscan {
+
+namespace {
+
+/// bvh4/bvh8: a binary BVH collapsed to width N, traversed by the kernels of one instruction
+/// set chosen at build time (options.kernel, or the widest this CPU runs).
+template <int N>
+class WideStructure final : public Structure {
+ public:
+  WideStructure(const Mesh& mesh, const BuildOptions& options, ThreadPool& pool)
+      : costs_(sah_costs(options)), packets_(options.packets), triangles_(mesh.triangle_count()) {
+    const Bvh2 binary = build_bvh2(options.collapse_from, mesh, options, pool);
+    bvh_ = collapse_to_wide<N>(binary, make_triangles(mesh), options.max_leaf_size);
+    if (options.kernel == "auto") isa_ = best_isa();
+    else parse_isa(options.kernel, isa_);  // validated: known and supported
+    kernels_ = &wide_kernels<N>(isa_);
+  }
+
+  void intersect(const RayBatchView& rays, std::size_t begin, std::size_t end,
+                 const HitBatchView& hits, const CounterBatchView* counters) const override {
+    (packets_ ? kernels_->intersect_packets : kernels_->intersect)(bvh_, rays, begin, end, hits,
+                                                                   counters);
+  }
+  void occluded(const RayBatchView& rays, std::size_t begin, std::size_t end, std::uint8_t* out,
+                const CounterBatchView* counters) const override {
+    (packets_ ? kernels_->occluded_packets : kernels_->occluded)(bvh_, rays, begin, end, out,
+                                                                 counters);
+  }
+  void fill_stats(AccelStats& s) const override {
+    const WideQuality q = wide_quality(bvh_, costs_);
+    s.kernel = isa_name(isa_);
+    // As for binary trees, nodes counts what a ray can enter: wide nodes and leaves.
+    s.leaves = bvh_.leaf_count();
+    s.nodes = bvh_.nodes.size() + s.leaves;
+    s.extra["wide_nodes"] = double(bvh_.nodes.size());
+    s.depth = q.shape.max_depth;
+    HITSCAN_ASSERT(s.depth <= wide_max_depth + 1);
+    s.average_leaf_depth = q.shape.average_leaf_depth;
+    s.leaf_size_histogram = q.shape.leaf_size_histogram;
+    s.memory_bytes = bvh_.nodes.size() * sizeof(WideNode<N>) + bvh_.blocks.size() * sizeof(Tri4);
+    s.sah_cost = q.sah_cost;
+    s.epo = std::numeric_limits<double>::quiet_NaN();  // defined here for binary trees only
+    s.predicted_nodes_per_ray = q.expected_node_visits;
+    s.predicted_triangles_per_ray = q.expected_triangle_tests;
+    s.extra["block_fill"] = q.block_fill;
+    s.extra["references_per_triangle"] =
+        q.block_fill * 4.0 * double(bvh_.blocks.size()) / double(triangles_);
+    s.extra["width"] = N;
+    s.extra["packets"] = packets_ ? 1.0 : 0.0;
+  }
+  std::vector<NodeBox> node_boxes(const std::string&) const override {
+    return hitscan::node_boxes(bvh_);
+  }
+
+ private:
+  BvhN<N> bvh_;
+  SahCosts costs_;
+  bool packets_;
+  std::size_t triangles_;
+  Isa isa_ = Isa::scalar;
+  const WideKernels<N>* kernels_ = nullptr;
+};
+
+}  // namespace
+
+template <int N>
+std::unique_ptr<Structure> make_wide_structure(const Mesh& mesh, const BuildOptions& options,
+                                               ThreadPool& pool) {
+  return std::make_unique<WideStructure<N>>(mesh, options, pool);
+}
+
+template std::unique_ptr<Structure> make_wide_structure<4>(const Mesh&, const BuildOptions&,
+                                                           ThreadPool&);
+template std::unique_ptr<Structure> make_wide_structure<8>(const Mesh&, const BuildOptions&,
+                                                           ThreadPool&);
+
+}  // namespace hitscan

@@ -1,0 +1,18 @@
+// bvh4, bvh8: a binary BVH collapsed to width 4 or 8, traced by the SIMD kernels of one
+// instruction set.
+#pragma once
+
+#include <memory>
+
+#include "hitscan/mesh.hpp"
+#include "hitscan/options.hpp"
+#include "parallel/thread_pool.hpp"
+#include "query/structure.hpp"
+
+namespace hitscan {
+
+template <int N>
+std::unique_ptr<Structure> make_wide_structure(const Mesh& mesh, const BuildOptions& options,
+                                               ThreadPool& pool);
+
+}  // namespace hitscan
