@@ -18,7 +18,7 @@ import sys
 import numpy as np
 
 import hitscan
-from hitscan.renderer import save_png
+from hitscan.render.renderer import save_png
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SCENES = ("sibenik", "crytek_sponza", "bunny")
@@ -50,7 +50,7 @@ def main() -> int:
         line = []
         for mode in MODES:
             for structure in (HEATMAP_STRUCTURES if mode == "heatmap" else ("bvh8",)):
-                from hitscan.world import World
+                from hitscan.render.world import World
 
                 res = hitscan.render_timed(World(desc, scenes[structure]), w, h, mode=mode,
                                            samples=args.samples if mode == "path" else None,

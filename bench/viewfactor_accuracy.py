@@ -3,7 +3,7 @@
 
     python bench/viewfactor_accuracy.py [--budgets 1e3,1e4,1e5,1e6] [--seeds 20] [-o FILE]
 
-For each case of hitscan.viewfactor_cases.ANALYTIC, each method and each budget (samples per
+For each case of hitscan.radiometry.viewfactor_cases.ANALYTIC, each method and each budget (samples per
 entry): the estimate of the case's main entry, its exact value, the error, the reported
 standard error, the largest |error| / stderr over every exactly known entry, and the time.
 Then, at one budget and over --seeds seeds, the root-mean-square error against the mean
@@ -28,8 +28,8 @@ import warnings
 import numpy as np
 
 import hitscan
-from hitscan import viewfactor_cases
-from hitscan.viewfactor import DEFAULT_SAMPLES, METHODS
+from hitscan.radiometry import viewfactor_cases
+from hitscan.radiometry.viewfactor import DEFAULT_SAMPLES, METHODS
 
 
 def _budgets(text):

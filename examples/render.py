@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 
 import hitscan
-from hitscan.rays import face_normals
+from hitscan.render.rays import face_normals
 from hitscan.sampling import cosine_directions, stratified_2d
 
 # 1. The renderer: a scene file or a bundled name in, an (H, W, 3) uint8 image out.

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import hitscan
 from hitscan.bench import _write_rays_file
-from hitscan.camera import parse_viewpoint, resolve_viewpoint
-from hitscan.rays import make_rays
+from hitscan.render.camera import parse_viewpoint, resolve_viewpoint
+from hitscan.render.rays import make_rays
 
 
 def main() -> None:

@@ -32,4 +32,4 @@ export PATH="$PWD/.venv/bin:$PATH"
 echo "== installing hitscan and its Python dependencies into .venv"
 python -m pip install -q --upgrade pip
 python -m pip install -q "scikit-build-core>=0.10" "nanobind>=2.4"
-python -m pip install -q --no-build-isolation ".[test]"
+python -m pip install -q --no-build-isolation ".[all,test]"

@@ -9,19 +9,45 @@
     F, stderr = hitscan.view_factors(mesh, groups)      # between groups of triangles
     b = hitscan.solve_radiosity(F, emission, reflectance).radiosity
     image = hitscan.render("cornell", mode="path", samples=64)   # (H, W, 3) uint8
+
+The core (this module: Mesh, build, load, the queries, HitscanError) needs numpy alone. The
+rest are subpackages, imported when first used: hitscan.render (camera, scene files,
+integrators, renderer), hitscan.radiometry (view factors, radiosity), hitscan.bench (timing,
+peers, tree quality, the cost model), hitscan.plot (figures), hitscan.cli (`hitscan ...`).
 """
 
 from ._core import HitscanError, __version__
-from . import camera, cost_model
 from .api import (Hits, Mesh, Scene, TraversalCounters, TreeBoxes, build, kernels, presets,
                   structure_availability, structures)
 from .io import load
-from .radiosity import solve_radiosity
-from .renderer import render, render_timed, save_linear, save_png
-from .scene_file import SceneDescription, load_scene
-from .viewfactor import view_factors
 
-__all__ = ["HitscanError", "Hits", "Mesh", "Scene", "TraversalCounters", "build", "camera",
-           "cost_model", "kernels", "load", "load_scene", "presets", "render", "render_timed",
+# The rest is imported when first used, so that `import hitscan` loads the core alone (numpy
+# and the extension): name -> the module that defines it (a subpackage: the name is it).
+_LAZY = {"render": "render", "radiometry": "radiometry", "bench": "bench",
+         "camera": "render.camera", "cost_model": "bench.cost_model",
+         "solve_radiosity": "radiometry.radiosity", "view_factors": "radiometry.viewfactor",
+         "render_timed": "render.renderer", "save_linear": "render.renderer",
+         "save_png": "render.renderer", "SceneDescription": "render.scene_file",
+         "load_scene": "render.scene_file"}
+
+
+def __getattr__(name: str):
+    if name not in _LAZY:
+        raise AttributeError(f"module 'hitscan' has no attribute {name!r}")
+    import importlib
+
+    module = importlib.import_module(f".{_LAZY[name]}", __name__)
+    value = module if _LAZY[name].rsplit(".", 1)[-1] == name else getattr(module, name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
+
+
+__all__ = ["HitscanError", "Hits", "Mesh", "Scene", "TraversalCounters", "bench", "build",
+           "camera", "cost_model", "kernels", "load", "load_scene", "presets", "radiometry",
+           "render", "render_timed",
            "save_linear", "save_png", "SceneDescription", "solve_radiosity",
            "structure_availability", "structures", "TreeBoxes", "view_factors", "__version__"]

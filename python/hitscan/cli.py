@@ -167,7 +167,7 @@ def _build_options(command: str, args) -> dict:
     mesh before any real work, so that a bad value is reported at once."""
     from .api import build
     from ._core import HitscanError
-    from .stats import BUILD_OPTIONS
+    from .bench.stats import BUILD_OPTIONS
 
     options = {k: getattr(args, k) for k in BUILD_OPTIONS if getattr(args, k, None) is not None}
     try:
@@ -181,7 +181,7 @@ def _check_structures(command: str, names, sources: bool = True) -> None:
     """Registered names, or with sources: "bvh8+bvh2.sbvh" specs (stats.parse_structure)."""
     from ._core import HitscanError
     from .api import structures
-    from .stats import parse_structure
+    from .bench.stats import parse_structure
 
     known = structures()
     for s in names:
@@ -461,7 +461,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _default_samples() -> int:
-    from .viewfactor import DEFAULT_SAMPLES
+    from .radiometry.viewfactor import DEFAULT_SAMPLES
 
     return DEFAULT_SAMPLES
 
@@ -487,10 +487,10 @@ def _cmd_info(args) -> int:
 
 def _cmd_render(args) -> int:
     from .api import build
-    from .camera import parse_viewpoint
-    from .renderer import render_timed, save_linear, save_png
-    from .scene_file import load_scene
-    from .world import World
+    from .render.camera import parse_viewpoint
+    from .render.renderer import render_timed, save_linear, save_png
+    from .render.scene_file import load_scene
+    from .render.world import World
 
     if args.structure is not None:
         _check_structures("render", [args.structure], sources=False)
@@ -505,7 +505,7 @@ def _cmd_render(args) -> int:
     scene = build(desc.mesh, structure=args.structure, threads=args.threads, progress=progress)
     build_s = time.perf_counter() - start
     if isinstance(viewpoint, str):  # auto, framing: placed with the mesh (probes through scene)
-        from .camera import resolve_viewpoint
+        from .render.camera import resolve_viewpoint
 
         w, h = args.size or (640, 480)
         viewpoint, _ = resolve_viewpoint(desc.mesh, viewpoint, args.scene, w, h, scene)
@@ -544,16 +544,16 @@ def _cmd_render(args) -> int:
 
 def _patch_radiosity(args, scene, viewpoint):
     """Each triangle's patch radiosity for render --mode radiosity; prints what it solved."""
-    from .camera import make_camera
-    from .radiosity import light_patches
-    from .rays import light_position
-    from .viewfactor import grid_patches, read_groups
+    from .render.camera import make_camera
+    from .radiometry.radiosity import light_patches
+    from .render.rays import light_position
+    from .radiometry.viewfactor import grid_patches, read_groups
 
     mesh = scene.mesh
     groups = read_groups(args.groups) if args.groups else grid_patches(mesh, args.patch_grid)
     emission = light = None
     if args.emission:
-        from .viewfactor import read_values
+        from .radiometry.viewfactor import read_values
 
         emission = read_values(args.emission, "emission")
     else:
@@ -572,7 +572,7 @@ def _patch_radiosity(args, scene, viewpoint):
 
 def _cmd_viewfactor(args) -> int:
     from .api import build
-    from .viewfactor import read_groups, view_factors
+    from .radiometry.viewfactor import read_groups, view_factors
 
     groups = read_groups(args.groups)
     mesh = _load(args.scene)
@@ -616,7 +616,7 @@ def _write_json(path, result) -> None:
 
 
 def _cmd_stats(args) -> int:
-    from .stats import collect, format_table
+    from .bench.stats import collect, format_table
 
     names = list(dict.fromkeys((args.structure_list or []) + (args.structures or [])))
     if (args.structure_list is not None or args.structures is not None) and not names:
@@ -636,8 +636,8 @@ def _cmd_stats(args) -> int:
 def _cmd_bench(args) -> int:
     from .bench import (EMBREE3_QUALITIES, PEERS, default_structures, embree3_status,
                         embree_status, format_tables, mitsuba_status, run_bench, tinybvh_status)
-    from .camera import NAMED_VIEWPOINTS, parse_viewpoint
-    from .rays import KINDS
+    from .render.camera import NAMED_VIEWPOINTS, parse_viewpoint
+    from .render.rays import KINDS
 
     _check_structures("bench", args.structures or [])
     _check_kinds("bench", args.kinds or [])
@@ -694,7 +694,7 @@ def _cmd_bench(args) -> int:
 
 
 def _check_kinds(command: str, kinds) -> None:
-    from .rays import KINDS
+    from .render.rays import KINDS
 
     for k in kinds:
         if k not in KINDS:
@@ -703,11 +703,11 @@ def _check_kinds(command: str, kinds) -> None:
 
 
 def _cmd_plot_cost(args) -> int:
-    from . import cost_model
+    from .bench import cost_model
     from .bench import default_structures, run_bench
-    from .camera import parse_viewpoint
+    from .render.camera import parse_viewpoint
     from .plot import cost_figure
-    from .rays import KINDS
+    from .render.rays import KINDS
 
     command = "plot cost"
     if not args.scenes and not args.bench:

@@ -6,6 +6,7 @@ import os
 from typing import Any
 
 from ._core import HitscanError
+from ._optional import require
 from .api import Mesh
 
 #: The Stanford Bunny shipped with the package (see data/CREDITS.md): the default scene.
@@ -28,8 +29,7 @@ def load(path: Any) -> Mesh:
         path = DEFAULT_SCENE
     if not os.path.isfile(path):
         raise HitscanError(f"{where}: cannot read {path!r}: no such file")
-    import trimesh
-
+    trimesh = require("trimesh", "load() of mesh files")
     try:
         mesh = trimesh.load(path, force="mesh", process=False)
     except Exception as exc:

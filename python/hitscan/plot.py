@@ -11,6 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._optional import require
+
+require("matplotlib", "hitscan.plot (figures)")
+
 #: Marker per ray kind (colour is per structure).
 KIND_MARKERS = {"primary": "o", "shadow": "s", "diffuse": "^", "random": "D"}
 PANEL_INCHES = 4.2

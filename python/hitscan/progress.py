@@ -5,6 +5,7 @@ import sys
 from typing import Any, Callable
 
 from ._core import HitscanError
+from ._optional import require
 
 
 def build_progress(where: str, progress: Any) -> Callable[[str, float], None] | None:
@@ -27,12 +28,7 @@ class BuildBar:
     ELAPSED = "{desc}: {elapsed}"
 
     def __init__(self, prefix: str = "build ", file=None):
-        try:
-            from tqdm import tqdm
-        except ImportError as e:
-            raise HitscanError("build(progress=True) draws its bar with tqdm, which is not "
-                               "installed: pip install tqdm") from e
-        self._tqdm = tqdm
+        self._tqdm = require("tqdm", "build(progress=True)").tqdm
         self._prefix = prefix
         self._file = sys.stderr if file is None else file
         self._stage = None

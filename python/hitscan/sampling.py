@@ -1,7 +1,8 @@
-"""Sampling and scattering helpers of the renderer, on numpy arrays of directions (N, 3).
+"""Sampling and scattering on numpy arrays of directions (N, 3), shared by the renderer, the
+view factors and the benchmark's rays (numpy only: part of the core).
 
     u1, u2 = stratified_2d(rng, n, strata)        # jittered grid numbers in [0, 1)
-    d = cosine_directions(normals, u1, u2)        # cosine-weighted hemisphere (rays.py)
+    d = cosine_directions(normals, u1, u2)        # cosine-weighted hemisphere
     p, pdf = triangle_points(v0, v1, v2, u1, u2)  # uniform points on triangles
     r = reflect(d, n); t, ok = refract(d, n, eta); f = fresnel_dielectric(cos_i, eta)
 
@@ -13,9 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .rays import cosine_directions, orthonormal_basis
 
-__all__ = ["cosine_directions", "fresnel_dielectric", "orthonormal_basis", "reflect", "refract",
+__all__ = ["cosine_directions", "face_normals", "fresnel_dielectric", "orthonormal_basis", "reflect", "refract",
            "stratified_2d", "triangle_points", "unit"]
 
 
@@ -82,3 +82,43 @@ def fresnel_dielectric(cos_i: np.ndarray, eta: np.ndarray) -> np.ndarray:
     r_s = (eta * cos_i - cos_t) / np.maximum(eta * cos_i + cos_t, 1e-300)
     r_p = (cos_i - eta * cos_t) / np.maximum(cos_i + eta * cos_t, 1e-300)
     return np.where(tir, 1.0, 0.5 * (r_s * r_s + r_p * r_p))
+
+
+def face_normals(mesh, prim=None) -> np.ndarray:
+    """(F, 3) float64 unit geometric normals (of the faces prim only, if given); zero rows for
+    degenerate (zero-area) faces."""
+    v = np.asarray(mesh.vertices, np.float64)
+    f = np.asarray(mesh.faces)
+    if prim is not None:
+        f = f[prim]
+    n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    # where= leaves the degenerate rows at zero instead of warning about 0/0.
+    return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+
+
+def orthonormal_basis(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors t, s completing each unit normal n to a right-handed frame (t, s, n)."""
+    n = normals
+    # Branchless orthonormal basis (Duff et al. 2017), fine for any unit n.
+    sign = np.where(n[:, 2] >= 0, 1.0, -1.0)
+    a = -1.0 / (sign + n[:, 2])
+    b = n[:, 0] * n[:, 1] * a
+    t = np.stack([1 + sign * n[:, 0] ** 2 * a, sign * b, -sign * n[:, 0]], axis=1)
+    s = np.stack([b, sign + n[:, 1] ** 2 * a, -n[:, 1]], axis=1)
+    return t, s
+
+
+def cosine_directions(normals: np.ndarray, u1: np.ndarray, u2: np.ndarray,
+                      basis: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """Cosine-weighted unit directions about each unit normal (Malley's method: uniform points
+    on the unit disc, lifted to the hemisphere) from numbers u1, u2 in [0, 1): stratified
+    inputs give stratified directions. basis: orthonormal_basis(normals), when the caller
+    has it already (e.g. gathered from per-triangle frames)."""
+    t, s = orthonormal_basis(normals) if basis is None else basis
+    r, phi = np.sqrt(u1), 2 * np.pi * u2
+    z = np.sqrt(np.maximum(0.0, 1 - u1))
+    d = (r * np.cos(phi))[:, None] * t  # summed in place, in the order of the plain expression
+    d += (r * np.sin(phi))[:, None] * s
+    d += z[:, None] * normals
+    return d

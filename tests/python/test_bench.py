@@ -12,10 +12,10 @@ import pytest
 
 import hitscan
 from hitscan import bench
-from hitscan.camera import (INSIDE_VIEWPOINTS, default_camera, framing_camera, resolve_viewpoint,
+from hitscan.render.camera import (INSIDE_VIEWPOINTS, default_camera, framing_camera, resolve_viewpoint,
                             scene_frame)
 from hitscan.cli import main
-from hitscan.rays import KINDS, SHADOW_TMAX, RaySet, face_normals, make_rays
+from hitscan.render.rays import KINDS, SHADOW_TMAX, RaySet, face_normals, make_rays
 
 from conftest import random_rays, random_soup, shared_scene
 
@@ -162,7 +162,10 @@ def test_run_bench_in_process(bunny):
         # EPO is defined for binary trees (and naive); the wide ones report None
         binary = row["structure"] == "naive" or row["structure"].startswith("bvh2")
         assert row["epo"] >= 0 if binary else row["epo"] is None
-        assert row["traversal_cost"] == row["intersection_cost"] == 1.0
+        # the build's constants: the options' (1, 1), but the kd-tree keeps its own
+        kd = row["structure"].startswith("kdtree")
+        assert (row["traversal_cost"], row["intersection_cost"]) == ((0.75, 1.0) if kd
+                                                                     else (1.0, 1.0))
     cost = r["cost_per_ray"]
     assert list(cost) == names
     for name, c in cost.items():

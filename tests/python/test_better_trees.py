@@ -9,7 +9,7 @@ import pytest
 
 import hitscan
 from conftest import random_rays
-from hitscan.stats import collect, parse_structure
+from hitscan.bench.stats import collect, parse_structure
 from test_api import assert_hits_match
 
 

@@ -1,4 +1,4 @@
-"""The cost model (hitscan.cost_model) and `hitscan plot cost`: the non-negative fit, the
+"""The cost model (hitscan.bench.cost_model) and `hitscan plot cost`: the non-negative fit, the
 prediction from the tree's counts, structures without a prediction, the figure and the files."""
 
 import json
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from hitscan import cost_model
+from hitscan.bench import cost_model
 from hitscan.cli import main
 
 SMALL = ["--size", "32x24", "--repeat", "1", "--no-progress"]

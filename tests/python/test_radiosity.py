@@ -6,11 +6,11 @@ import pytest
 from PIL import Image
 
 import hitscan
-from hitscan import radiosity
-from hitscan import viewfactor_cases as cases
-from hitscan.viewfactor import grid_patches
+from hitscan.radiometry import radiosity
+from hitscan.radiometry import viewfactor_cases as cases
+from hitscan.radiometry.viewfactor import grid_patches
 from hitscan.cli import main
-from hitscan.renderer import render
+from hitscan.render.renderer import render
 
 
 @pytest.mark.parametrize("method", radiosity.METHODS)

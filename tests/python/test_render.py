@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 import hitscan
-from hitscan import integrators
-from hitscan.camera import Camera
+from hitscan.render import integrators
+from hitscan.render.camera import Camera
 from hitscan.cli import main
-from hitscan.renderer import render_timed, save_linear, tiles
+from hitscan.render.renderer import render_timed, save_linear, tiles
 from hitscan.sampling import fresnel_dielectric, reflect, refract, stratified_2d, triangle_points
-from hitscan.scene_file import load_scene, parse_scene
-from hitscan.world import World
+from hitscan.render.scene_file import load_scene, parse_scene
+from hitscan.render.world import World
 
 
 def world_of(text: str, structure: str | None = None, default_light: bool = True) -> World:

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import hitscan
-from hitscan.scene_file import (BUNDLED_SCENES, DEFAULT_MATERIAL, Material, PointLight, RectLight,
+from hitscan.render.scene_file import (BUNDLED_SCENES, DEFAULT_MATERIAL, Material, PointLight, RectLight,
                                 load_scene, parse_scene)
 
 trimesh = pytest.importorskip("trimesh")

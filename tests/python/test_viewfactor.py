@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import hitscan
-from hitscan import viewfactor as vf
-from hitscan import viewfactor_cases as cases
+from hitscan.radiometry import viewfactor as vf
+from hitscan.radiometry import viewfactor_cases as cases
 from hitscan.cli import main
 
 ANALYTIC = sorted(cases.ANALYTIC)

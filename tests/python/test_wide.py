@@ -9,7 +9,7 @@ import pytest
 
 import hitscan
 from conftest import closed_cube, random_rays, random_soup
-from hitscan.camera import default_camera
+from hitscan.render.camera import default_camera
 from test_api import assert_hits_match
 
 WIDE = ("bvh4", "bvh8")

@@ -1,4 +1,9 @@
-"""Timing harness: build time and MRays/s per structure and ray kind, agreement with naive,
+"""hitscan.bench: the benchmark (this module: the timing harness and the peers), with
+`hitscan.bench.stats` (tree quality per structure, `hitscan stats`) and
+`hitscan.bench.cost_model` (the SAH's predictions against the clock, `hitscan plot cost`).
+Its ray sets come from hitscan.render.rays (camera, shadow, diffuse and random rays).
+
+Timing harness: build time and MRays/s per structure and ray kind, agreement with naive,
 and peers measured side by side on the same rays in the same run (docs/benchmarks.md); next
 to them each tree's SAH cost and EPO, and the work per ray it predicts against the work
 counted (nodes visited, triangles tested) in one extra, untimed run of each ray kind.
@@ -35,11 +40,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from ._core import HitscanError
-from .api import Hits, build, structures as registered_structures
-from .camera import make_camera, resolve_viewpoint
-from .rays import KINDS, make_rays, strided_index
+from .. import __version__
+from .._core import HitscanError
+from .._optional import require
+from ..api import Hits, build, structures as registered_structures
+from ..render.camera import make_camera, resolve_viewpoint
+from ..render.rays import KINDS, make_rays, strided_index
 from .stats import build_kwargs, costs_text, parse_structure, quality
 
 #: naive is timed on at most this many ray-triangle pairs per ray kind, to keep runs short.
@@ -166,8 +172,9 @@ def embree_status() -> tuple[bool, str]:
 # --- Embree 3: the C++ driver bench/embree3_peer.cpp ------------------------------------------
 
 def _source_tree() -> Path | None:
-    """The source checkout this package was loaded from (python/hitscan/../..), if it is one."""
-    tree = Path(__file__).resolve().parents[2]
+    """The source checkout this package was loaded from (python/hitscan/bench/../../..), if it
+    is one."""
+    tree = Path(__file__).resolve().parents[3]
     if (tree / "CMakeLists.txt").is_file() and (tree / "bench").is_dir():
         return tree
     return None
@@ -633,7 +640,7 @@ def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0
     "medium,high" or a list (low, medium, high), each run in turn. Peers that are missing or
     fail are reported as not measured, with the reason. Returns a JSON-ready dict.
     """
-    from tqdm import tqdm
+    tqdm = require("tqdm", "run_bench()").tqdm
 
     structures = list(default_structures(mesh) if structures is None else structures)
     kinds = [k for k in KINDS if k in kinds]  # canonical order

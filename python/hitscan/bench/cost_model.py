@@ -34,9 +34,9 @@ import math
 
 import numpy as np
 
-from ._core import HitscanError
-from .bench import _fmt, _machine, _table
-from .rays import KINDS
+from .._core import HitscanError
+from . import _fmt, _machine, _table
+from ..render.rays import KINDS
 
 #: The per-operation costs, in the order of the fit's columns, as stored (ns).
 COST_KEYS = ("ray_ns", "node_ns", "triangle_ns")

@@ -14,9 +14,10 @@ import time
 
 import numpy as np
 
-from ._core import HitscanError
-from .api import build, presets, structures as registered_structures
-from .progress import BuildBar
+from .._core import HitscanError
+from .._optional import require
+from ..api import build, presets, structures as registered_structures
+from ..progress import BuildBar
 
 #: Build options that `hitscan stats` and `hitscan bench` pass on to hitscan.build().
 BUILD_OPTIONS = ("preset", "max_leaf_size", "min_leaf_size", "bin_count", "traversal_cost",
@@ -102,7 +103,7 @@ def collect(mesh, structures=None, options: dict | None = None, threads: int = 0
     rows = []
     bar = None
     if progress:
-        from tqdm import tqdm
+        tqdm = require("tqdm", "stats progress bars").tqdm
 
         bar = tqdm(total=len(structures), desc="stats", unit="structure", file=sys.stderr,
                    leave=False)

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from ._core import HitscanError
+from .._core import HitscanError
 
 METHODS = ("gauss-seidel", "jacobi")
 

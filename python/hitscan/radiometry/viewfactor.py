@@ -40,8 +40,9 @@ from typing import Any
 
 import numpy as np
 
-from ._core import HitscanError
-from .rays import cosine_directions, face_normals, orthonormal_basis
+from .._core import HitscanError
+from .._optional import require
+from ..sampling import cosine_directions, face_normals, orthonormal_basis
 
 METHODS = ("rays", "area")
 
@@ -595,7 +596,7 @@ def view_factors(mesh: Any, groups: Any, *, samples: int = DEFAULT_SAMPLES,
     progress: show a progress bar (tqdm, on stderr).
     Returns a ViewFactors: F, stderr = result; result.checks() reports reciprocity and closure.
     """
-    from .api import Scene, build
+    from ..api import Scene, build
 
     where = "view_factors()"
     scene = mesh if isinstance(mesh, Scene) else build(mesh)
@@ -631,7 +632,7 @@ def view_factors(mesh: Any, groups: Any, *, samples: int = DEFAULT_SAMPLES,
     round_size = max(1, min(BATCH, ROUND_QUERIES // queries_per_sample))
     goal = samples if target_stderr is None else min(samples, TARGET_FIRST_ROUND)
 
-    from tqdm import tqdm
+    tqdm = require("tqdm", "view_factors(progress=True)").tqdm
 
     bar = tqdm(total=goal, desc="view factors", unit="samples", file=sys.stderr,
                disable=not progress, leave=False)

@@ -16,7 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .api import Mesh
+from .._optional import require
+from ..api import Mesh
 from .viewfactor import (exact_parallel_rectangles, exact_perpendicular_rectangles,
                          exact_polygons)
 
@@ -98,7 +99,7 @@ def nested_spheres(radius_inner: float = 0.5, radius_outer: float = 1.0,
     """A sphere facing out inside a concentric sphere facing in (subdivided icosahedra).
     Exact for any convex inner mesh inside a closed outer one: F(inner, outer) = 1,
     F(outer, inner) = A_inner / A_outer (reciprocity), F(outer, outer) = the rest (closure)."""
-    import trimesh
+    trimesh = require("trimesh", "the analytic view factor cases")
 
     inner = trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius_inner)
     outer = trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius_outer)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._core import HitscanError
+from .._core import HitscanError
 
 #: World up axis: the benchmark scenes are Y-up.
 UP = (0.0, 1.0, 0.0)
@@ -162,7 +162,7 @@ def framing_camera(mesh, width: int, height: int, scene=None, fov_y: float = 60.
     probe's rays hit, stopping FRAMING_MIN_GAP radii short of the surface that ray meets.
     scene: a built hitscan.Scene of mesh for the probes (None builds the default structure)."""
     if scene is None:
-        from .api import build
+        from ..api import build
 
         scene = build(mesh)
     lo, hi = (np.asarray(b, float) for b in mesh.bounds)

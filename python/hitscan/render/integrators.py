@@ -21,7 +21,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from .sampling import cosine_directions, fresnel_dielectric, reflect, refract, stratified_2d
+from ..sampling import cosine_directions, fresnel_dielectric, reflect, refract, stratified_2d
 from .world import DIFFUSE, EMISSIVE, GLASS, MIRROR, Surface
 
 #: Channels of each mode's linear output.

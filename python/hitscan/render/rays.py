@@ -15,8 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._core import HitscanError
+from .._core import HitscanError
 from .camera import UP, Camera, make_camera, scene_frame
+from ..sampling import cosine_directions, face_normals, orthonormal_basis
 
 KINDS = ("primary", "shadow", "diffuse", "random")
 
@@ -73,19 +74,6 @@ def strided_index(n: int, count: int) -> np.ndarray:
     return np.arange(count) * n // count
 
 
-def face_normals(mesh, prim=None) -> np.ndarray:
-    """(F, 3) float64 unit geometric normals (of the faces prim only, if given); zero rows for
-    degenerate (zero-area) faces."""
-    v = np.asarray(mesh.vertices, np.float64)
-    f = np.asarray(mesh.faces)
-    if prim is not None:
-        f = f[prim]
-    n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    length = np.linalg.norm(n, axis=1, keepdims=True)
-    # where= leaves the degenerate rows at zero instead of warning about 0/0.
-    return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
-
-
 def light_position(bounds, camera: Camera) -> np.ndarray:
     """The point light: centre + largest_side * (up + 0.3 * side), side being the camera's right."""
     centre, side = scene_frame(bounds)
@@ -104,33 +92,6 @@ def ray_set(kind, origins, directions, tmax, query) -> RaySet:
 def _cosine_directions(normals: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """Cosine-weighted unit directions about each unit normal, from random numbers."""
     return cosine_directions(normals, rng.random(len(normals)), rng.random(len(normals)))
-
-
-def orthonormal_basis(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors t, s completing each unit normal n to a right-handed frame (t, s, n)."""
-    n = normals
-    # Branchless orthonormal basis (Duff et al. 2017), fine for any unit n.
-    sign = np.where(n[:, 2] >= 0, 1.0, -1.0)
-    a = -1.0 / (sign + n[:, 2])
-    b = n[:, 0] * n[:, 1] * a
-    t = np.stack([1 + sign * n[:, 0] ** 2 * a, sign * b, -sign * n[:, 0]], axis=1)
-    s = np.stack([b, sign + n[:, 1] ** 2 * a, -n[:, 1]], axis=1)
-    return t, s
-
-
-def cosine_directions(normals: np.ndarray, u1: np.ndarray, u2: np.ndarray,
-                      basis: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
-    """Cosine-weighted unit directions about each unit normal (Malley's method: uniform points
-    on the unit disc, lifted to the hemisphere) from numbers u1, u2 in [0, 1): stratified
-    inputs give stratified directions. basis: orthonormal_basis(normals), when the caller
-    has it already (e.g. gathered from per-triangle frames)."""
-    t, s = orthonormal_basis(normals) if basis is None else basis
-    r, phi = np.sqrt(u1), 2 * np.pi * u2
-    z = np.sqrt(np.maximum(0.0, 1 - u1))
-    d = (r * np.cos(phi))[:, None] * t  # summed in place, in the order of the plain expression
-    d += (r * np.sin(phi))[:, None] * s
-    d += z[:, None] * normals
-    return d
 
 
 def random_rays(bounds, count: int, seed: int = RANDOM_SEED) -> RaySet:
@@ -182,7 +143,7 @@ def make_rays(mesh, scene=None, width: int = 1024, height: int = 768, kinds=KIND
     out["primary"] = primary = ray_set("primary", o, d, np.inf, "intersect")
     if {"shadow", "diffuse"} & set(kinds):
         if scene is None:
-            from .api import build
+            from ..api import build
 
             scene = build(mesh, threads=0 if threads is None else threads)
         p, n, _ = surface_points(mesh, primary, primary.trace(scene, threads))

@@ -26,7 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .api import Hits
+from .._optional import require
+from ..api import Hits
 from .camera import Camera, make_camera, scene_frame
 from .rays import SHADOW_TMAX, light_position, ray_set, surface_points
 
@@ -68,7 +69,7 @@ class RenderResult:
 
 
 def _error(message: str):
-    from ._core import HitscanError
+    from .._core import HitscanError
 
     return HitscanError(f"render(): {message}")
 
@@ -79,7 +80,7 @@ def _error(message: str):
 def _world(scene, structure, threads):
     """A World from a built Scene (its mesh, default material), a SceneDescription, a World,
     or anything load_scene reads (file path, bundled name, Mesh, trimesh)."""
-    from .api import Scene, build
+    from ..api import Scene, build
     from .scene_file import load_scene
     from .world import World
 
@@ -187,7 +188,7 @@ def render_timed(scene, width: int | None = None, height: int | None = None, cam
     workers = int(threads) if threads else (os.cpu_count() or 1)
     passes = _passes(mode, samples)
     rays, done, query_seconds = 0, 0, 0.0
-    from tqdm import tqdm
+    tqdm = require("tqdm", "render progress bars").tqdm
     import sys
 
     bar = tqdm(total=len(passes) * len(jobs), desc=f"render {mode}", unit="tile",
@@ -253,13 +254,14 @@ def _finish(values, cam, mode, counter, exposure, world, samples, rays, seconds,
 def _colour_map(x: np.ndarray) -> np.ndarray:
     """Values in [0, 1] (clipped) to uint8 colours of matplotlib's perceptually uniform
     "inferno" map."""
-    from matplotlib import colormaps
+    colormaps = require("matplotlib", "colour maps of depth and counter images").colormaps
 
     return (colormaps["inferno"](np.clip(x, 0, 1))[..., :3] * 255 + 0.5).astype(np.uint8)
 
 
 def _with_scale(image: np.ndarray, top: float, label: str) -> np.ndarray:
     """The image with its colour scale below: a gradient bar from 0 to top, ticks, a label."""
+    require("PIL", "render images")
     from PIL import Image, ImageDraw
 
     h, w, _ = image.shape
@@ -377,6 +379,7 @@ def render(scene, width: int | None = None, height: int | None = None, camera=No
 
 def save_png(image: np.ndarray, path) -> None:
     """Write an (H, W, 3) uint8 image as PNG."""
+    require("PIL", "save_png()")
     from PIL import Image
 
     Image.fromarray(np.asarray(image, np.uint8), "RGB").save(path, format="PNG")

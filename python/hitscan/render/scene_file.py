@@ -58,12 +58,12 @@ from typing import Any, Union
 
 import numpy as np
 
-from ._core import HitscanError
-from .api import Mesh
+from .._core import HitscanError
+from ..api import Mesh
 from .camera import UP, Camera
-from .sampling import unit
+from ..sampling import unit
 
-_DATA = os.path.join(os.path.dirname(__file__), "data")
+_DATA = os.path.join(os.path.dirname(os.path.dirname(__file__)), "data")  # hitscan/data
 
 #: Scene files shipped with the package, by the name load_scene() accepts instead of a path.
 BUNDLED_SCENES = {
@@ -531,7 +531,7 @@ class _Reader:
         return corner, u, v
 
     def mesh_file(self, path: tuple, spec: dict):
-        from .io import load
+        from ..io import load
 
         self.keys(path, spec, _OBJECT_KEYS, hint=_SMOOTH_HINT)
         rel = self.string(path + ("mesh",), spec["mesh"])
@@ -731,7 +731,9 @@ def parse_scene(text: str, *, fmt: str = "toml", base_dir: Any = ".", name: str 
         try:
             import tomllib
         except ModuleNotFoundError:  # Python < 3.11
-            import tomli as tomllib
+            from .._optional import require
+
+            tomllib = require("tomli", "TOML scene files on Python < 3.11")
         try:
             doc = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
@@ -779,7 +781,7 @@ def load_scene(source: Any) -> SceneDescription:
     file = BUNDLED_SCENES.get(source, source)
     fmt = SCENE_EXTENSIONS.get(os.path.splitext(file)[1].lower())
     if fmt is None:
-        from .io import DEFAULT_SCENE, load
+        from ..io import DEFAULT_SCENE, load
 
         mesh = load(file)
         stem = os.path.splitext(os.path.basename(DEFAULT_SCENE if file == "bunny" else file))[0]

@@ -18,7 +18,7 @@ import numpy as np
 
 from .camera import scene_frame
 from .rays import face_normals
-from .sampling import stratified_2d, triangle_points, unit
+from ..sampling import stratified_2d, triangle_points, unit
 
 #: Material kinds as small integers, indexed by Material.kind.
 KIND_CODES = {"diffuse": 0, "mirror": 1, "glass": 2, "emissive": 3}
