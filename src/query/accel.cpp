@@ -23,7 +23,11 @@ struct Accel::Impl {
   Mesh mesh;
   std::unique_ptr<Structure> structure;
   AccelStats stats;
-  std::once_flag quality_once;  // EPO is computed on the first stats() call only
+  // EPO is computed on the first stats() call that finishes. Not std::call_once: an
+  // interrupted call throws out of it, and libstdc++'s call_once then hangs the next caller
+  // (GCC bug 66146; seen under ThreadSanitizer).
+  std::mutex quality_mutex;
+  bool quality_done = false;  // guarded by quality_mutex
 };
 
 Accel::Accel(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -200,10 +204,12 @@ std::vector<std::string> kernels() {
 }
 
 AccelStats Accel::stats(Interrupt* interrupt) const {
-  // An exception leaves the flag unset: the next call computes the figures again.
-  std::call_once(impl_->quality_once, [this, interrupt] {
+  std::lock_guard lock(impl_->quality_mutex);
+  if (!impl_->quality_done) {
+    // An exception leaves quality_done false: the next call computes the figures again.
     impl_->structure->fill_quality(impl_->stats, ThreadPool::global(), interrupt);
-  });
+    impl_->quality_done = true;
+  }
   return impl_->stats;
 }
 const Mesh& Accel::mesh() const { return impl_->mesh; }
