@@ -20,8 +20,8 @@ namespace hitscan {
 /// `progress`, if given, hears a build's stages (e.g. "bvh2.binned", then "bvh2.optimized")
 /// and the share of each done, in [0, 1], or -1 where a stage cannot tell (an optimisation
 /// that runs until it converges). It runs like `poll`: on the calling thread, at most every
-/// 20 ms, and once with 1 when a stage ends. Stages without checks (collapsing to a wide
-/// tree, the octree) report nothing.
+/// 20 ms, and once with 1 when a stage ends. Collapsing to a wide tree has no checks and
+/// reports nothing.
 struct Interrupt {
   std::atomic<bool> stop{false};
   std::function<bool()> poll;

@@ -96,6 +96,9 @@ void PythonCall::run(const std::function<void()>& work) {
     throw hitscan::Error(hitscan::ErrorCode::interrupted,
                          std::string(where_) + ": stopped, the interpreter is exiting");
   }
+  // Raised after the last check (a Ctrl-C in the last chunk, a progress callback at a
+  // stage's end): the work is done, but what Python raised is not dropped.
+  if (signal_error_) throw nb::python_error(*signal_error_);
 }
 
 void stop_calls_at_exit() {

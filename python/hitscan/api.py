@@ -426,7 +426,7 @@ def build(mesh: Any, faces: Any = None, *, structure: str | None = None,
         each stage's name ("bvh2.binned", "bvh2.optimized", ...) and its share done in [0, 1],
         or -1 where the stage cannot tell, on the calling thread every 20 ms or so and with 1
         at its end; what it raises stops the build and is re-raised. Collapsing to a wide tree
-        and the octree report nothing.
+        reports nothing.
     """
     where = "build()"
     m = as_mesh(mesh, faces, where)

@@ -98,7 +98,7 @@ class Builder {
       interrupt_.check();
       std::sort(list.begin(), list.end());
     }
-    root_volume_ = volume(tree_.bounds);
+    root_volume_ = tree_.bounds.volume();
     max_depth_ = config_.max_depth != 0
                      ? config_.max_depth
                      : 8 + std::size_t(1.3 * std::log2(double(std::max<std::size_t>(count, 1))));
@@ -272,14 +272,10 @@ class Builder {
     list = std::move(merged);
   }
 
-  static double volume(const Aabb& b) {
-    const Vec3f e = b.hi - b.lo;
-    return double(e.x) * double(e.y) * double(e.z);
-  }
   // Progress counts space, not references (3-9 per triangle): the cells of a level
   // partition the root's volume. A flat scene has none and reports its end only.
   void credit(const Aabb& cell) const {
-    if (root_volume_ > 0) interrupt_.done(volume(cell) / root_volume_);
+    if (root_volume_ > 0) interrupt_.done(cell.volume() / root_volume_);
   }
 
   std::span<const Triangle> tris_;

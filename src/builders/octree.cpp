@@ -58,7 +58,7 @@ class OctreeBuilder {
     // involved, a few 2^-24 of them) and the triangle test's (a few ulps of the coordinates).
     out_.pad = std::max(0x1p-18f * 2.0f * half,
                         0x1p-19f * std::max(max_abs(out_.root.lo), max_abs(out_.root.hi)));
-    root_volume_ = volume(out_.root);
+    root_volume_ = out_.root.volume();
     build_node(0, out_.root, ids, 1);
     interrupt_.finish();
   }
@@ -153,13 +153,9 @@ class OctreeBuilder {
     }
   }
 
-  static double volume(const Aabb& b) {
-    const Vec3f e = b.extent();
-    return double(e.x) * double(e.y) * double(e.z);
-  }
   // Progress counts space, as for the kd-tree: a cell's children partition its volume.
   void credit(const Aabb& cell) const {
-    if (root_volume_ > 0) interrupt_.done(volume(cell) / root_volume_);
+    if (root_volume_ > 0) interrupt_.done(cell.volume() / root_volume_);
   }
 
   std::span<const Triangle> tris_;

@@ -25,6 +25,12 @@ struct Aabb {
     const Vec3f e = extent();
     return e.x * e.y + e.y * e.z + e.z * e.x;
   }
+  /// In double: a cell deep in a kd-tree or octree is a tiny share of the root's.
+  HITSCAN_INLINE double volume() const {
+    if (empty()) return 0.0;
+    const Vec3f e = extent();
+    return double(e.x) * double(e.y) * double(e.z);
+  }
   HITSCAN_INLINE bool contains(const Aabb& b) const {
     return lo.x <= b.lo.x && lo.y <= b.lo.y && lo.z <= b.lo.z && hi.x >= b.hi.x &&
            hi.y >= b.hi.y && hi.z >= b.hi.z;

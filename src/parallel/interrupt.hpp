@@ -70,7 +70,7 @@ class InterruptCheck {
   // In [0, 1), or -1 when the stage does not know its amount of work.
   double share_done() const {
     if (!(work_ > 0)) return -1.0;
-    // Spatial splits and kd-trees credit references, which can outnumber the triangles.
+    // Spatial splits credit references, which can outnumber the triangles.
     return std::min(done_.load(std::memory_order_relaxed) / work_, 0.999);
   }
   void report(double share) const { interrupt_->progress(stage_, share); }

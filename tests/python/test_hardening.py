@@ -281,3 +281,19 @@ def test_cli_stats_draws_build_bars_on_a_terminal_only(tmp_path):
                           "bvh2.binned"], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert "bvh2.binned" in out.stdout and "%|" not in out.stderr
+
+
+def test_a_progress_callback_that_raises_at_the_very_end_is_not_dropped():
+    """The last report (1 at the last stage's end) comes after the last check: the build is
+    done, but its exception must still reach the caller."""
+    v, f = random_soup(np.random.default_rng(5), 5000, 0.02)
+
+    class AtTheEnd(Exception):
+        pass
+
+    def stop_at_the_end(stage, done):
+        if stage == "bvh2.binned" and done == 1.0:
+            raise AtTheEnd(stage)
+
+    with pytest.raises(AtTheEnd):
+        hitscan.build(v, f, structure="bvh2.binned", progress=stop_at_the_end)
