@@ -5,6 +5,7 @@ add_library(hitscan STATIC
   layouts/bvh2.cpp
   layouts/bvhn.cpp
   builders/collapse.cpp
+  builders/cost_model.cpp
   builders/median.cpp
   builders/binned_sah.cpp
   builders/sweep_sah.cpp

@@ -36,8 +36,10 @@ struct BuildOptions {
   unsigned threads = 0;
   /// Max triangles per BVH leaf (1..65535). Median: nodes this small become leaves. SAH
   /// builders: larger nodes are always split. Larger builds faster, traces slower.
+  /// kdtree.sah: larger cells are split where the best plane leaves each side fewer
+  /// triangles; octree: larger cells are split. Both stop at their depth limit.
   std::uint32_t max_leaf_size = 4;
-  /// SAH builders: nodes this small always become leaves (1..max_leaf_size).
+  /// SAH builders, kdtree.sah: nodes this small always become leaves (1..max_leaf_size).
   std::uint32_t min_leaf_size = 1;
   /// bvh2.binned: centroid bins per axis (2..4096); more finds better splits, builds slower.
   std::uint32_t bin_count = 16;
@@ -45,8 +47,6 @@ struct BuildOptions {
   /// gives shallower trees with bigger leaves.
   float traversal_cost = 1.0f;
   /// SAH cost of one ray/triangle test (> 0). Only its ratio to traversal_cost matters.
-  /// kdtree.sah builds and reports with its own constants instead (Wald and Havran's
-  /// K_T = 15, K_I = 20: 0.75 and 1), which AccelStats names.
   float intersection_cost = 1.0f;
   /// bvh2.sbvh: spatial splits are tried at nodes whose object split leaves children that
   /// overlap by more than this fraction of the root's surface area (0..1; 0 = everywhere,

@@ -10,6 +10,7 @@ namespace hitscan {
 struct Vec3f {
   float x = 0, y = 0, z = 0;
   constexpr float operator[](int axis) const { return axis == 0 ? x : (axis == 1 ? y : z); }
+  constexpr float& operator[](int axis) { return axis == 0 ? x : (axis == 1 ? y : z); }
 };
 
 /// Primitive id reported for a ray that hits nothing.

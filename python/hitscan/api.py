@@ -405,7 +405,6 @@ def build(mesh: Any, faces: Any = None, *, structure: str | None = None,
     bin_count: bvh2.binned's bins per axis (2..4096); more bins, better splits, slower build.
     traversal_cost, intersection_cost: the SAH's cost of an inner node and of a triangle
         test (>= 0 and > 0); a higher traversal cost gives shallower trees, bigger leaves.
-        kdtree.sah keeps its own (0.75 and 1, Wald and Havran's 15 and 20), and stats() says so.
     spatial_alpha: bvh2.sbvh tries spatial splits where an object split's children overlap
         by more than this fraction of the root's area (0..1, default 1e-5; 1 = never).
     spatial_bins: bvh2.sbvh's candidate planes per axis for spatial splits (2..4096, 32).

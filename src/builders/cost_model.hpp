@@ -4,6 +4,7 @@
 // for a leaf. Shared by every SAH builder and by the tree metrics.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 
 namespace hitscan {
@@ -27,5 +28,12 @@ struct SahCosts {
     return node + weight / parent_area * triangle;
   }
 };
+
+struct Bvh2;
+
+/// (C_node * sum of inner areas + C_triangle * sum of leaf area * leaf count) / root area:
+/// the expected cost of a ray that hits the root box, in units of one triangle test. Areas in
+/// double (Aabb::precise_half_area). Used by the metrics and by the optimiser's report.
+double sah_cost(const Bvh2& bvh, const SahCosts& costs);
 
 }  // namespace hitscan

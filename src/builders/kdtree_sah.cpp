@@ -50,10 +50,6 @@ HITSCAN_INLINE bool operator<(const Event& a, const Event& b) {
 
 using Events = std::array<std::vector<Event>, 3>;
 
-HITSCAN_INLINE void set_axis(Vec3f& v, int axis, float value) {
-  (axis == 0 ? v.x : axis == 1 ? v.y : v.z) = value;
-}
-
 void add_events(const Aabb& box, std::uint32_t tri, Events& events) {
   for (int a = 0; a < 3; ++a) {
     if (box.lo[a] == box.hi[a]) {
@@ -72,6 +68,7 @@ struct Split {
   int axis = -1;
   float pos = 0;
   bool planar_left = true;
+  std::size_t left_count = 0, right_count = 0;  // triangles on each side
 };
 
 class Builder {
@@ -113,10 +110,13 @@ class Builder {
   void build(std::uint32_t node, const Aabb& cell, Events events, std::size_t count,
              std::size_t depth) {
     if (count >= interrupt_node_size) interrupt_.check();
-    const Split split =
-        count == 0 || depth >= max_depth_ ? Split{} : find_split(cell, events, count);
-    // Automatic termination: a leaf wherever no split is cheaper than testing every triangle.
-    if (split.axis < 0 || !(split.cost < config_.intersection_cost * float(count))) {
+    const bool searched = count > config_.min_leaf_size && depth < max_depth_;
+    const Split split = searched ? find_split(cell, events, count) : Split{};
+    // Automatic termination: a leaf wherever no split is cheaper than testing every triangle,
+    // unless the cell is over max_leaf_size and the split makes both sides smaller.
+    const bool forced = config_.max_leaf_size != 0 && count > config_.max_leaf_size &&
+                        std::max(split.left_count, split.right_count) < count;
+    if (split.axis < 0 || !(forced || split.cost < config_.intersection_cost * float(count))) {
       if (count >= interrupt_node_size) credit(cell);
       make_leaf(node, events[0]);
       return;
@@ -194,7 +194,11 @@ class Builder {
           const float planar_left = cost(p_left, p_right, n_left + planars, n_right);
           const float planar_right = cost(p_left, p_right, n_left, n_right + planars);
           const float c = std::min(planar_left, planar_right);
-          if (c < best.cost) best = {c, axis, pos, planar_left <= planar_right};
+          if (c < best.cost) {
+            const bool to_left = planar_left <= planar_right;
+            best = {c, axis, pos, to_left, n_left + (to_left ? planars : 0),
+                    n_right + (to_left ? 0 : planars)};
+          }
         }
         n_left += starts + planars;
       }
@@ -225,8 +229,8 @@ class Builder {
       for (const Event& e : events[a]) {
         const std::uint32_t t = e.tri();
         if (side_[t] != both) continue;
-        if (e.type() != end_event) set_axis(box_[t].lo, a, e.pos);
-        if (e.type() != start_event) set_axis(box_[t].hi, a, e.pos);
+        if (e.type() != end_event) box_[t].lo[a] = e.pos;
+        if (e.type() != start_event) box_[t].hi[a] = e.pos;
       }
     straddlers_.clear();
     left_count = right_count = 0;

@@ -19,6 +19,11 @@ struct KdTreeSahConfig {
   float traversal_cost = 15.0f;    // K_T: one inner node step
   float intersection_cost = 20.0f; // K_I: one ray/triangle test
   float empty_bonus = 0.8f;        // lambda: cost multiplier of a split with an empty side
+  /// Cells with at most this many triangles become leaves without a search.
+  std::size_t min_leaf_size = 1;
+  /// Cells with more triangles are split even where the cost model prefers a leaf, if the
+  /// best plane leaves each side with fewer (0 = never forced: the cost model alone decides).
+  std::size_t max_leaf_size = 0;
   /// Deepest tree (root = depth 1); 0 = 8 + 1.3 log2(N). Always capped at kdtree_max_depth.
   std::size_t max_depth = 0;
   /// Most nodes and triangle references: the layout's 30-bit indices (smaller in tests, to

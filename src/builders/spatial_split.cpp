@@ -26,10 +26,6 @@ namespace hitscan {
 
 namespace {
 
-HITSCAN_INLINE void set_axis(Vec3f& v, int axis, float value) {
-  (axis == 0 ? v.x : axis == 1 ? v.y : v.z) = value;
-}
-
 HITSCAN_INLINE Aabb intersect(const Aabb& a, const Aabb& b) {
   Aabb r{max(a.lo, b.lo), min(a.hi, b.hi)};
   return r.empty() ? Aabb{} : r;
@@ -41,10 +37,10 @@ HITSCAN_INLINE Aabb intersect(const Aabb& a, const Aabb& b) {
 // triangle, which would let a ray through a cut slip between its two sides.
 HITSCAN_INLINE void add_crossing(Vec3f a, Vec3f b, int axis, float pos, Aabb& box) {
   Vec3f p = a + (b - a) * ((pos - a[axis]) / (b[axis] - a[axis]));
-  set_axis(p, axis, pos);
+  p[axis] = pos;
   Vec3f pad{(std::abs(a.x) + std::abs(b.x)) * 0x1p-21f, (std::abs(a.y) + std::abs(b.y)) * 0x1p-21f,
             (std::abs(a.z) + std::abs(b.z)) * 0x1p-21f};
-  set_axis(pad, axis, 0.0f);
+  pad[axis] = 0.0f;
   box.extend(p - pad), box.extend(p + pad);
 }
 
@@ -56,8 +52,8 @@ void split_triangle_box(const Triangle& tri, const Aabb& box, int axis, float po
   if (box.empty()) return;
   if (std::isnan(tri.p0.x)) {  // degenerate (stored with NaN vertices): never hit, cut its box
     left = box, right = box;
-    set_axis(left.hi, axis, std::min(box.hi[axis], pos));
-    set_axis(right.lo, axis, std::max(box.lo[axis], pos));
+    left.hi[axis] = std::min(box.hi[axis], pos);
+    right.lo[axis] = std::max(box.lo[axis], pos);
     if (left.empty()) left = Aabb{};
     if (right.empty()) right = Aabb{};
     return;
@@ -89,8 +85,8 @@ void bin_reference(const Triangle& tri, const Aabb& box, int axis, std::uint32_t
   if (std::isnan(tri.p0.x)) {  // degenerate: no geometry to cut, cut its box
     for (std::uint32_t b = first; b <= last; ++b) {
       Aabb piece = box;
-      if (b > first) set_axis(piece.lo, axis, plane(b));
-      if (b < last) set_axis(piece.hi, axis, plane(b + 1));
+      if (b > first) piece.lo[axis] = plane(b);
+      if (b < last) piece.hi[axis] = plane(b + 1);
       add(b, piece);
     }
     return;

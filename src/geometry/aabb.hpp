@@ -25,11 +25,23 @@ struct Aabb {
     const Vec3f e = extent();
     return e.x * e.y + e.y * e.z + e.z * e.x;
   }
+  /// In double: a float half-area overflows for extents past about 1e19, which meshes may
+  /// have; the tree metrics and the optimiser sum many of them.
+  HITSCAN_INLINE double precise_half_area() const {
+    if (empty()) return 0.0;
+    const double x = double(hi.x) - lo.x, y = double(hi.y) - lo.y, z = double(hi.z) - lo.z;
+    return x * y + y * z + z * x;
+  }
   /// In double: a cell deep in a kd-tree or octree is a tiny share of the root's.
   HITSCAN_INLINE double volume() const {
     if (empty()) return 0.0;
     const Vec3f e = extent();
     return double(e.x) * double(e.y) * double(e.z);
+  }
+  /// Closed boxes: touching counts.
+  HITSCAN_INLINE bool overlaps(const Aabb& b) const {
+    return lo.x <= b.hi.x && lo.y <= b.hi.y && lo.z <= b.hi.z && b.lo.x <= hi.x &&
+           b.lo.y <= hi.y && b.lo.z <= hi.z;
   }
   HITSCAN_INLINE bool contains(const Aabb& b) const {
     return lo.x <= b.lo.x && lo.y <= b.lo.y && lo.z <= b.lo.z && hi.x >= b.hi.x &&

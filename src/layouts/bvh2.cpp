@@ -3,33 +3,22 @@
 #include <algorithm>
 #include <utility>
 
+#include "layouts/tree_shape.hpp"
+
 namespace hitscan {
 
 bool bounds_reference(const Aabb& leaf, const Aabb& prim, References references) {
   if (references == References::unique) return leaf.contains(prim);
-  return leaf.lo.x <= prim.hi.x && leaf.lo.y <= prim.hi.y && leaf.lo.z <= prim.hi.z &&
-         prim.lo.x <= leaf.hi.x && prim.lo.y <= leaf.hi.y && prim.lo.z <= leaf.hi.z;
+  return leaf.overlaps(prim);
 }
 
-std::size_t Bvh2::leaf_count() const {
-  return static_cast<std::size_t>(
-      std::count_if(nodes.begin(), nodes.end(), [](const Bvh2Node& n) { return n.is_leaf(); }));
-}
+std::size_t Bvh2::leaf_count() const { return count_leaves(nodes); }
 
 std::size_t Bvh2::depth() const {
-  if (nodes.empty()) return 0;
-  std::size_t deepest = 0;
-  std::vector<std::pair<std::uint32_t, std::size_t>> stack{{0u, 1u}};
-  while (!stack.empty()) {
-    auto [i, d] = stack.back();
-    stack.pop_back();
-    deepest = std::max(deepest, d);
-    if (!nodes[i].is_leaf()) {
-      stack.push_back({i + 1, d + 1});
-      stack.push_back({nodes[i].index, d + 1});
-    }
-  }
-  return deepest;
+  // Left child next to its parent, right child at index (layouts/bvh2.hpp).
+  return tree_depth(nodes, [](std::uint32_t i, const Bvh2Node& n, auto visit) {
+    visit(i + 1), visit(n.index);
+  });
 }
 
 std::string Bvh2::validate(std::size_t prim_count, const std::vector<Aabb>& prim_boxes,

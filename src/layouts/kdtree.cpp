@@ -4,6 +4,8 @@
 #include <cmath>
 #include <utility>
 
+#include "layouts/tree_shape.hpp"
+
 namespace hitscan {
 
 Aabb kd_triangle_box(const Triangle& tri) {
@@ -13,35 +15,13 @@ Aabb kd_triangle_box(const Triangle& tri) {
   return box;
 }
 
-std::size_t KdTree::leaf_count() const {
-  return static_cast<std::size_t>(
-      std::count_if(nodes.begin(), nodes.end(), [](const KdNode& n) { return n.is_leaf(); }));
-}
+std::size_t KdTree::leaf_count() const { return count_leaves(nodes); }
 
 std::size_t KdTree::depth() const {
-  if (nodes.empty()) return 0;
-  std::size_t deepest = 0;
-  std::vector<std::pair<std::uint32_t, std::size_t>> stack{{0u, 1u}};
-  while (!stack.empty()) {
-    auto [i, d] = stack.back();
-    stack.pop_back();
-    deepest = std::max(deepest, d);
-    if (!nodes[i].is_leaf()) {
-      stack.push_back({nodes[i].left_child(), d + 1});
-      stack.push_back({nodes[i].left_child() + 1, d + 1});
-    }
-  }
-  return deepest;
+  return tree_depth(nodes, [](std::uint32_t, const KdNode& n, auto visit) {
+    visit(n.left_child()), visit(n.left_child() + 1);
+  });
 }
-
-namespace {
-
-bool overlaps(const Aabb& a, const Aabb& b) {
-  return a.lo.x <= b.hi.x && a.lo.y <= b.hi.y && a.lo.z <= b.hi.z && b.lo.x <= a.hi.x &&
-         b.lo.y <= a.hi.y && b.lo.z <= a.hi.z;
-}
-
-}  // namespace
 
 std::string KdTree::validate(std::span<const Triangle> tris) const {
   if (nodes.empty()) return "no nodes";
@@ -70,7 +50,7 @@ std::string KdTree::validate(std::span<const Triangle> tris) const {
           return "prim " + std::to_string(p) + " twice in leaf " + std::to_string(i);
         seen[p] = i + 1;
         if (boxes[p].empty()) return "degenerate prim " + std::to_string(p) + " referenced";
-        if (!overlaps(boxes[p], cell))
+        if (!boxes[p].overlaps(cell))
           return "prim " + std::to_string(p) + " outside the cell of leaf " + std::to_string(i);
       }
       continue;

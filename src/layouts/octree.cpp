@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "geometry/triangle_box.hpp"
+#include "layouts/tree_shape.hpp"
 
 namespace hitscan {
 
@@ -17,24 +18,13 @@ struct Visit {
 
 }  // namespace
 
-std::size_t Octree::leaf_count() const {
-  return static_cast<std::size_t>(
-      std::count_if(nodes.begin(), nodes.end(), [](const OctreeNode& n) { return n.is_leaf(); }));
-}
+std::size_t Octree::leaf_count() const { return count_leaves(nodes); }
 
 std::size_t Octree::depth() const {
-  if (nodes.empty()) return 0;
-  std::size_t deepest = 0;
-  std::vector<std::pair<std::uint32_t, std::size_t>> stack{{0u, 1u}};
-  while (!stack.empty()) {
-    const auto [i, d] = stack.back();
-    stack.pop_back();
-    deepest = std::max(deepest, d);
-    if (nodes[i].is_leaf()) continue;
+  return tree_depth(nodes, [](std::uint32_t, const OctreeNode& n, auto visit) {
     for (int c = 0; c < 8; ++c)
-      if (nodes[i].mask() >> c & 1) stack.push_back({nodes[i].child(c), d + 1});
-  }
-  return deepest;
+      if (n.mask() >> c & 1) visit(n.child(c));
+  });
 }
 
 std::string Octree::validate(std::span<const Triangle> tris) const {

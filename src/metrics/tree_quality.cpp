@@ -9,13 +9,6 @@ namespace hitscan {
 
 namespace {
 
-// In double: a float half-area overflows for extents past about 1e19, which meshes may have.
-double half_area(const Aabb& b) {
-  if (b.empty()) return 0.0;
-  const double x = double(b.hi.x) - b.lo.x, y = double(b.hi.y) - b.lo.y, z = double(b.hi.z) - b.lo.z;
-  return x * y + y * z + z * x;
-}
-
 double triangle_area(const Triangle& t) {
   const double ux = double(t.p1.x) - t.p0.x, uy = double(t.p1.y) - t.p0.y, uz = double(t.p1.z) - t.p0.z;
   const double vx = double(t.p2.x) - t.p0.x, vy = double(t.p2.y) - t.p0.y, vz = double(t.p2.z) - t.p0.z;
@@ -26,25 +19,12 @@ double triangle_area(const Triangle& t) {
 
 }  // namespace
 
-double sah_cost(const Bvh2& bvh, const SahCosts& costs) {
-  if (bvh.nodes.empty()) return 0.0;
-  const double root = half_area(bvh.nodes[0].box);
-  if (!(root > 0)) return costs.leaf(bvh.prim_ids.size());
-  double inner = 0, leaves = 0;
-  for (const Bvh2Node& n : bvh.nodes) {
-    const double a = half_area(n.box);
-    if (n.is_leaf()) leaves += a * n.count;
-    else inner += a;
-  }
-  return (costs.node * inner + costs.triangle * leaves) / root;
-}
-
 double expected_node_visits(const Bvh2& bvh) {
   if (bvh.nodes.empty()) return 0.0;
-  const double root = half_area(bvh.nodes[0].box);
+  const double root = bvh.nodes[0].box.precise_half_area();
   if (!(root > 0)) return double(bvh.nodes.size());
   double sum = 0;
-  for (const Bvh2Node& n : bvh.nodes) sum += half_area(n.box);
+  for (const Bvh2Node& n : bvh.nodes) sum += n.box.precise_half_area();
   return sum / root;
 }
 
@@ -183,9 +163,9 @@ template <int N>
 WideQuality wide_quality(const BvhN<N>& bvh, const SahCosts& costs) {
   WideQuality q;
   if (bvh.nodes.empty()) return q;
-  const double root = half_area(bvh.root_box);
+  const double root = bvh.root_box.precise_half_area();
   // Degenerate (flat or point) root box: every ray that reaches it enters everything.
-  const auto weight = [&](const Aabb& b) { return root > 0 ? half_area(b) / root : 1.0; };
+  const auto weight = [&](const Aabb& b) { return root > 0 ? b.precise_half_area() / root : 1.0; };
   double inner = 1, leaves = 0, tris = 0, lanes = 0;
   std::size_t leaf_count = 0, depth_sum = 0;
   std::vector<std::pair<std::uint32_t, std::size_t>> stack{{0u, 1u}};

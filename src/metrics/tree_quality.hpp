@@ -1,4 +1,4 @@
-// Quality measures of a built BVH2: the SAH cost (MacDonald and Booth 1990, in the form of
+// Quality measures of a built BVH2: the SAH cost (sah_cost, from builders/cost_model.hpp) (MacDonald and Booth 1990, in the form of
 // Aila, Karras and Laine 2013), EPO (end-point overlap, Aila, Karras and Laine 2013), and the
 // shape figures (depth, leaf sizes).
 #pragma once
@@ -15,10 +15,6 @@
 #include "parallel/thread_pool.hpp"
 
 namespace hitscan {
-
-/// (C_node * sum of inner areas + C_triangle * sum of leaf area * leaf count) / root area:
-/// the expected cost of a ray that hits the root box, in units of one triangle test.
-double sah_cost(const Bvh2& bvh, const SahCosts& costs);
 
 /// Expected nodes entered by a random line through the root box, with no early termination
 /// (Cauchy-Crofton: P(enter n | enter root) = area(n) / area(root)), leaves included.

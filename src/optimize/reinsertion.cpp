@@ -17,14 +17,6 @@ namespace {
 constexpr std::uint32_t none = ~0u;
 constexpr double infinity = std::numeric_limits<double>::infinity();
 
-// In double, as metrics/tree_quality does: a float half-area overflows for huge extents.
-HITSCAN_INLINE double half_area(const Aabb& b) {
-  if (b.empty()) return 0.0;
-  const double x = double(b.hi.x) - b.lo.x, y = double(b.hi.y) - b.lo.y,
-               z = double(b.hi.z) - b.lo.z;
-  return x * y + y * z + z * x;
-}
-
 HITSCAN_INLINE Aabb merge(const Aabb& a, const Aabb& b) {
   Aabb r = a;
   r.extend(b);
@@ -59,7 +51,7 @@ Tree from_bvh2(const Bvh2& bvh) {
     const Bvh2Node& in = bvh.nodes[i];
     Node& n = t.nodes[i];
     n.box = in.box;
-    n.area = half_area(in.box);
+    n.area = in.box.precise_half_area();
     n.axis = in.axis;
     if (in.is_leaf()) {
       n.first = in.index;
@@ -222,7 +214,7 @@ class Optimizer {
       Node& n = nodes[i];
       const Node &a = nodes[n.child[0]], &b = nodes[n.child[1]];
       n.box = merge(a.box, b.box);
-      const double area = half_area(n.box);
+      const double area = n.box.precise_half_area();
       delta += area - n.area;
       n.area = area;
       n.height = 1 + std::max(a.height, b.height);
@@ -257,7 +249,7 @@ class Optimizer {
       queue_.pop();
       if (e.induced + area >= best) break;
       const Node& y = nodes[e.node];
-      const double total = e.induced + half_area(merge(y.box, box));
+      const double total = e.induced + merge(y.box, box).precise_half_area();
       if (total < best && e.depth + std::max(height, y.height) <= depth_limit_) {
         best = total;
         best_node = e.node;
@@ -292,7 +284,7 @@ class Optimizer {
     else replace_child(q, y, spare);
     set_axis(spare);
     f.box = merge(nodes[y].box, nodes[x].box);
-    f.area = half_area(f.box);
+    f.area = f.box.precise_half_area();
     f.height = 1 + std::max(nodes[y].height, nodes[x].height);
     double delta = f.area;
     if (q != none) {
@@ -379,19 +371,6 @@ class Optimizer {
   std::uint32_t round_ = 1;
 };
 
-// For the inputs left unchanged, as metrics' sah_cost would report them.
-double input_sah(const Bvh2& bvh, const SahCosts& costs) {
-  if (bvh.nodes.empty()) return 0.0;
-  const double root = half_area(bvh.nodes[0].box);
-  if (!(root > 0)) return costs.leaf(bvh.prim_ids.size());
-  double inner = 0, leaves = 0;
-  for (const Bvh2Node& n : bvh.nodes) {
-    if (n.is_leaf()) leaves += half_area(n.box) * n.count;
-    else inner += half_area(n.box);
-  }
-  return (costs.node * inner + costs.triangle * leaves) / root;
-}
-
 }  // namespace
 
 Bvh2 optimize_reinsertion(const Bvh2& bvh, const ReinsertionConfig& config, ThreadPool& pool,
@@ -404,8 +383,8 @@ Bvh2 optimize_reinsertion(const Bvh2& bvh, const ReinsertionConfig& config, Thre
   };
 
   // Root and two leaves at most, or a flat scene: nothing can move.
-  if (bvh.nodes.size() < 5 || !(half_area(bvh.nodes[0].box) > 0)) {
-    const double s = input_sah(bvh, config.costs);
+  if (bvh.nodes.size() < 5 || !(bvh.nodes[0].box.precise_half_area() > 0)) {
+    const double s = sah_cost(bvh, config.costs);
     finish(0, s, s);
     return bvh;
   }

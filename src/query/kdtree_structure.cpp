@@ -7,55 +7,13 @@
 
 #include "builders/kdtree_sah.hpp"
 #include "builders/prim_ref.hpp"
+#include "query/cell_figures.hpp"
 #include "query/node_boxes.hpp"
 #include "traversal/kdtree.hpp"
 
 namespace hitscan {
 
 namespace {
-
-/// Shape and the cost prediction of Aronov, Bronnimann, Chang and Chiang 2005 for a space
-/// subdivision: a ray through the root cell enters a cell with probability S(cell) / S(root).
-struct KdFigures {
-  std::size_t depth = 0;
-  double average_leaf_depth = 0;
-  std::vector<std::size_t> leaf_size_histogram;
-  double inner_area = 0, node_area = 0, leaf_triangle_area = 0;  // relative to the root's
-};
-
-KdFigures kd_figures(const KdTree& tree) {
-  KdFigures f;
-  const double root_area = tree.bounds.half_area();
-  struct Item {
-    std::uint32_t node;
-    std::size_t depth;
-    Aabb cell;
-  };
-  std::vector<Item> stack{{0u, 1u, tree.bounds}};
-  std::size_t leaves = 0, depth_sum = 0;
-  while (!stack.empty()) {
-    const Item it = stack.back();
-    stack.pop_back();
-    const KdNode& n = tree.nodes[it.node];
-    const double share = root_area > 0 ? double(it.cell.half_area()) / root_area : 0.0;
-    f.node_area += share;
-    f.depth = std::max(f.depth, it.depth);
-    if (n.is_leaf()) {
-      ++leaves, depth_sum += it.depth;
-      if (f.leaf_size_histogram.size() <= n.count()) f.leaf_size_histogram.resize(n.count() + 1);
-      ++f.leaf_size_histogram[n.count()];
-      f.leaf_triangle_area += share * double(n.count());
-      continue;
-    }
-    f.inner_area += share;
-    Aabb left, right;
-    split_cell(it.cell, n.axis(), n.split(), left, right);
-    stack.push_back({n.left_child() + 1, it.depth + 1, right});
-    stack.push_back({n.left_child(), it.depth + 1, left});
-  }
-  f.average_leaf_depth = leaves ? double(depth_sum) / double(leaves) : 0.0;
-  return f;
-}
 
 /// This thread's mailbox marks (one per triangle) and a fresh stamp for the next ray. Stamps
 /// only grow, so marks left by any earlier ray, of any kd-tree, never match; on wrap-around
@@ -78,6 +36,10 @@ class KdTreeStructure final : public RayByRayStructure<KdTreeStructure> {
     // Built sequentially whatever options.threads says: the same tree for any thread count.
     const std::vector<Triangle> tris = make_triangles(mesh);
     KdTreeSahConfig config;
+    config.traversal_cost = options.traversal_cost;
+    config.intersection_cost = options.intersection_cost;
+    config.min_leaf_size = options.min_leaf_size;
+    config.max_leaf_size = options.max_leaf_size;
     config.interrupt = options.interrupt;
     tree_ = build_kdtree_sah(tris, triangle_boxes(mesh), config);
     HITSCAN_ASSERT(tree_.depth() <= kdtree_max_depth);
@@ -91,29 +53,26 @@ class KdTreeStructure final : public RayByRayStructure<KdTreeStructure> {
   }
 
   void fill_stats(AccelStats& s) const override {
-    const KdFigures f = kd_figures(tree_);
     s.nodes = tree_.nodes.size();
-    s.leaves = tree_.leaf_count();
-    s.depth = f.depth;
-    HITSCAN_ASSERT(s.depth <= kdtree_max_depth);
-    s.average_leaf_depth = f.average_leaf_depth;
-    s.leaf_size_histogram = f.leaf_size_histogram;
     s.memory_bytes = tree_.nodes.size() * sizeof(KdNode) +
                      tree_.prim_ids.size() * sizeof(std::uint32_t) +
                      leaf_tris_.size() * sizeof(Triangle);
     s.epo = std::numeric_limits<double>::quiet_NaN();  // defined for BVHs only
-    s.predicted_nodes_per_ray = f.node_area;
-    s.predicted_triangles_per_ray = f.leaf_triangle_area;
-    // Reported with the constants the tree was built with (Wald and Havran's K_T = 15,
-    // K_I = 20, in units of one triangle test), not BuildOptions' generic ones: these are
-    // the costs the build minimised, and stats() names them.
-    const KdTreeSahConfig built;
-    s.traversal_cost = double(built.traversal_cost) / double(built.intersection_cost);
-    s.intersection_cost = 1.0;
-    s.sah_cost = s.traversal_cost * f.inner_area + s.intersection_cost * f.leaf_triangle_area;
+    fill_cell_stats(
+        tree_.bounds,
+        [&](std::uint32_t node, const Aabb& cell, auto visit) -> long {
+          const KdNode& n = tree_.nodes[node];
+          if (n.is_leaf()) return long(n.count());
+          Aabb left, right;
+          split_cell(cell, n.axis(), n.split(), left, right);
+          visit(n.left_child() + 1, right), visit(n.left_child(), left);
+          return -1;
+        },
+        s);
+    HITSCAN_ASSERT(s.depth <= kdtree_max_depth);
     s.extra["references_per_triangle"] = double(tree_.prim_ids.size()) / double(triangles_);
     s.extra["empty_leaves"] =
-        f.leaf_size_histogram.empty() ? 0.0 : double(f.leaf_size_histogram[0]);
+        s.leaf_size_histogram.empty() ? 0.0 : double(s.leaf_size_histogram[0]);
   }
 
   std::vector<NodeBox> node_boxes(const std::string&) const override {

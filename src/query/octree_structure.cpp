@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "builders/octree.hpp"
+#include "query/cell_figures.hpp"
 #include "query/node_boxes.hpp"
 #include "traversal/octree.hpp"
 
@@ -15,8 +16,7 @@ namespace {
 class OctreeStructure final : public RayByRayStructure<OctreeStructure> {
  public:
   OctreeStructure(const Mesh& mesh, const BuildOptions& options)
-      : traversal_cost_(options.traversal_cost), intersection_cost_(options.intersection_cost),
-        triangles_(mesh.triangle_count()) {
+      : triangles_(mesh.triangle_count()) {
     const std::vector<Triangle> tris = make_triangles(mesh);
     OctreeConfig config;
     config.max_leaf_size = options.max_leaf_size;
@@ -34,54 +34,23 @@ class OctreeStructure final : public RayByRayStructure<OctreeStructure> {
     trace_octree<Policy>(tree_, leaf_tris_, q, counters);
   }
 
-  // Cost prediction for space subdivisions (Aronov, Bronnimann, Chang and Chiang 2005): a
-  // random line meeting the root meets a cell with probability S(cell) / S(root).
   void fill_stats(AccelStats& s) const override {
-    struct Visit {
-      std::uint32_t node;
-      Aabb cell;
-      std::size_t depth;
-    };
-    const double root_area = tree_.root.half_area();
-    double inner_area = 0, node_area = 0, leaf_tris_area = 0, leaf_depths = 0;
-    std::size_t leaves = 0, depth = 0;
-    std::vector<std::size_t> histogram;
-    std::vector<Visit> stack{{0u, tree_.root, 1u}};
-    while (!stack.empty()) {
-      const Visit v = stack.back();
-      stack.pop_back();
-      const OctreeNode& n = tree_.nodes[v.node];
-      const double area = v.cell.half_area();
-      node_area += area;
-      depth = std::max(depth, v.depth);
-      if (n.is_leaf()) {
-        ++leaves;
-        leaf_depths += double(v.depth);
-        leaf_tris_area += area * n.count();
-        if (histogram.size() <= n.count()) histogram.resize(n.count() + 1, 0);
-        ++histogram[n.count()];
-        continue;
-      }
-      inner_area += area;
-      for (int c = 0; c < 8; ++c)
-        if (n.mask() >> c & 1) stack.push_back({n.child(c), octree_child_box(v.cell, c), v.depth + 1});
-    }
-    HITSCAN_ASSERT(depth <= octree_max_depth);
     s.nodes = tree_.nodes.size();
-    s.leaves = leaves;
-    s.depth = depth;
-    s.average_leaf_depth = leaf_depths / double(leaves);
-    s.leaf_size_histogram = histogram;
     s.memory_bytes = tree_.nodes.size() * sizeof(OctreeNode) +
                      tree_.prim_ids.size() * sizeof(std::uint32_t) +
                      leaf_tris_.size() * sizeof(Triangle);
     s.epo = std::numeric_limits<double>::quiet_NaN();  // undefined for space subdivisions
-    if (root_area > 0) {
-      s.predicted_nodes_per_ray = node_area / root_area;
-      s.predicted_triangles_per_ray = leaf_tris_area / root_area;
-      s.sah_cost = traversal_cost_ * inner_area / root_area +
-                   intersection_cost_ * s.predicted_triangles_per_ray;
-    }
+    fill_cell_stats(
+        tree_.root,
+        [&](std::uint32_t node, const Aabb& cell, auto visit) -> long {
+          const OctreeNode& n = tree_.nodes[node];
+          if (n.is_leaf()) return long(n.count());
+          for (int c = 0; c < 8; ++c)
+            if (n.mask() >> c & 1) visit(n.child(c), octree_child_box(cell, c));
+          return -1;
+        },
+        s);
+    HITSCAN_ASSERT(s.depth <= octree_max_depth);
     s.extra["references_per_triangle"] =
         triangles_ ? double(tree_.prim_ids.size()) / double(triangles_) : 0.0;
     s.extra["pad_over_root_side"] = double(tree_.pad) / double(tree_.root.extent().x);
@@ -94,7 +63,6 @@ class OctreeStructure final : public RayByRayStructure<OctreeStructure> {
  private:
   Octree tree_;
   std::vector<Triangle> leaf_tris_;
-  float traversal_cost_, intersection_cost_;
   std::size_t triangles_;
 };
 

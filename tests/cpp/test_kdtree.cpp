@@ -7,6 +7,7 @@
 // origins lie exactly on the tree's split planes.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <tuple>
@@ -435,6 +436,67 @@ TEST(KdTree, Stats) {
   EXPECT_EQ(t.nodes, 1u);
   EXPECT_DOUBLE_EQ(t.predicted_nodes_per_ray, 1.0);
   EXPECT_DOUBLE_EQ(t.predicted_triangles_per_ray, 1.0);
+}
+
+// The build options that apply to a kd-tree reach its builder: the SAH constants (a dearer
+// inner node gives fewer nodes, and stats() reports the constants given), min_leaf_size (no
+// inner node over that few triangles) and max_leaf_size (splits past the cost model's leaves).
+TEST(KdTree, HonoursTheBuildOptions) {
+  const Scene scene = random_soup(3000, 103);
+  const Mesh mesh = scene.mesh();
+  const auto stats_with = [&](auto set) {
+    BuildOptions o = kd_options();
+    o.max_leaf_size = 65535;  // the cost model alone decides unless set() says otherwise
+    set(o);
+    return Accel::build(mesh, o).stats();
+  };
+  const AccelStats cheap = stats_with([](BuildOptions& o) { o.traversal_cost = 0.25f; });
+  const AccelStats dear = stats_with([](BuildOptions& o) { o.traversal_cost = 8.0f; });
+  EXPECT_LT(dear.nodes, cheap.nodes / 2);
+  EXPECT_EQ(dear.traversal_cost, 8.0);
+  EXPECT_EQ(cheap.traversal_cost, 0.25);
+  const AccelStats scaled = stats_with([](BuildOptions& o) {
+    o.traversal_cost = 2.0f, o.intersection_cost = 8.0f;  // the ratio of `cheap`
+  });
+  EXPECT_EQ(scaled.nodes, cheap.nodes);
+
+  // Forced splits past 2 triangles: more nodes, smaller leaves. Not all leaves get that small:
+  // a split only goes on where its best plane leaves each side fewer triangles, and straddling
+  // triangles (copied to both sides) make some pairs of children as big as their parent.
+  const auto mean_filled_leaf = [](const AccelStats& s) {
+    double refs = 0, leaves = 0;
+    for (std::size_t k = 1; k < s.leaf_size_histogram.size(); ++k)
+      refs += double(k * s.leaf_size_histogram[k]), leaves += double(s.leaf_size_histogram[k]);
+    return refs / leaves;
+  };
+  const AccelStats free = stats_with([](BuildOptions&) {});
+  const AccelStats forced = stats_with([](BuildOptions& o) { o.max_leaf_size = 2; });
+  EXPECT_GT(forced.nodes, free.nodes);
+  EXPECT_LT(mean_filled_leaf(forced), 0.95 * mean_filled_leaf(free));
+
+  // min_leaf_size: every inner node holds more distinct triangles than it.
+  KdTreeSahConfig config;
+  config.min_leaf_size = 24;
+  const KdTree tree = build_tree(scene, config);
+  EXPECT_EQ(tree.validate(make_triangles(mesh)), "");
+  std::vector<std::vector<std::uint32_t>> below(tree.nodes.size());
+  for (std::size_t i = tree.nodes.size(); i-- > 0;) {  // children come after their parent
+    const KdNode& n = tree.nodes[i];
+    if (n.is_leaf()) {
+      below[i].assign(tree.prim_ids.begin() + n.first(), tree.prim_ids.begin() + n.first() + n.count());
+    } else {
+      below[i] = below[n.left_child()];
+      below[i].insert(below[i].end(), below[n.left_child() + 1].begin(), below[n.left_child() + 1].end());
+    }
+    std::sort(below[i].begin(), below[i].end());
+    below[i].erase(std::unique(below[i].begin(), below[i].end()), below[i].end());
+    if (!n.is_leaf()) {
+      EXPECT_GT(below[i].size(), 24u) << "inner node " << i;
+    }
+  }
+  KdTreeSahConfig small;
+  small.min_leaf_size = 1;
+  EXPECT_GT(build_tree(scene, small).nodes.size(), tree.nodes.size());
 }
 
 // Past the layout's 30-bit indices the build fails with an Error, in release builds too,

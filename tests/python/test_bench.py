@@ -162,10 +162,8 @@ def test_run_bench_in_process(bunny):
         # EPO is defined for binary trees (and naive); the wide ones report None
         binary = row["structure"] == "naive" or row["structure"].startswith("bvh2")
         assert row["epo"] >= 0 if binary else row["epo"] is None
-        # the build's constants: the options' (1, 1), but the kd-tree keeps its own
-        kd = row["structure"].startswith("kdtree")
-        assert (row["traversal_cost"], row["intersection_cost"]) == ((0.75, 1.0) if kd
-                                                                     else (1.0, 1.0))
+        # the build's constants: the options' (1, 1), for every structure
+        assert (row["traversal_cost"], row["intersection_cost"]) == (1.0, 1.0)
     cost = r["cost_per_ray"]
     assert list(cost) == names
     for name, c in cost.items():

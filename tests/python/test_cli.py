@@ -167,8 +167,8 @@ def stats_rows(out):
 def test_stats_default_structures(capsys):
     assert main(["stats"]) == 0
     out = capsys.readouterr().out
-    # per structure, since the kd-tree reports the constants it was built with
-    assert "69,451 triangles" in out and "kdtree.sah 0.75/1" in out and "bvh8 1/1" in out
+    # every structure, the kd-tree too, is built and reported with the options' constants
+    assert "69,451 triangles" in out and "traversal cost 1, intersection cost 1" in out
     header = next(line for line in out.splitlines() if line.startswith("structure "))
     for column in ("build s", "nodes", "leaves", "depth max/avg", "B/tri", "SAH cost", "EPO",
                    "pred nodes/ray", "pred tris/ray", "leaf sizes"):

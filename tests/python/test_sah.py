@@ -58,10 +58,7 @@ def test_options_agree_with_naive(soup, structure, options):
     np.testing.assert_array_equal(ref_blocked, scene.occluded(o, d))
     s = scene.stats()
     for k in ("traversal_cost", "intersection_cost"):
-        if structure == "kdtree.sah":  # built and reported with its own constants
-            assert (s["traversal_cost"], s["intersection_cost"]) == (0.75, 1.0)
-        elif k in options:
-            assert s[k] == options[k]
+        assert s[k] == options.get(k, 1.0)
     # BVH leaves obey max_leaf_size; space subdivisions only aim at it (a cell cannot always
     # be cut small: coincident triangles, the depth limit, the kd-tree's SAH termination).
     if structure.startswith("bvh") and "max_leaf_size" in options:
@@ -165,8 +162,7 @@ def test_stats_fields(bunny_stats, bunny):
     for name, s in bunny_stats.items():
         assert s["structure"] == name and s["triangles"] == n
         assert s["bytes_per_triangle"] == pytest.approx(s["memory_bytes"] / n)
-        costs = (0.75, 1.0) if name == "kdtree.sah" else (1.0, 1.0)  # the kd-tree's own
-        assert (s["traversal_cost"], s["intersection_cost"]) == costs
+        assert (s["traversal_cost"], s["intersection_cost"]) == (1.0, 1.0)
         if name.startswith("dacrt"):  # no stored tree: nothing to cost or predict
             assert s["nodes"] == s["leaves"] == 0 and s["leaf_size_histogram"] == []
             assert s["sah_cost"] is None and s["epo"] is None
