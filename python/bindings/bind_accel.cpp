@@ -1,6 +1,8 @@
 // Accel: build, and the batch queries writing into caller-allocated numpy arrays. The GIL is
 // released while tracing, so several Python threads can query one scene at once.
 #include <cmath>
+#include <type_traits>
+#include <variant>
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/map.h>
@@ -10,6 +12,7 @@
 #include <nanobind/stl/vector.h>
 
 #include "bindings.hpp"
+#include "build_options.hpp"
 #include "python_call.hpp"
 #include "hitscan/accel.hpp"
 #include "hitscan/error.hpp"
@@ -71,6 +74,25 @@ nb::object owned_array(std::vector<T> values, std::size_t rows, std::size_t cols
   return nb::cast(nb::ndarray<nb::numpy, T>(owner->data(), cols ? 2 : 1, shape, free));
 }
 
+// Sets the field named by key from a value Python has already checked (hitscan.api);
+// an unknown name is a programming error of that layer, reported all the same.
+void set_build_option(BuildOptions& options, nb::handle key, nb::handle value) {
+  const std::string name = nb::cast<std::string>(key);
+  for (const BuildOptionField& f : build_option_fields) {
+    if (name != f.name) continue;
+    std::visit([&](auto member) {
+      using T = std::remove_reference_t<decltype(options.*member)>;
+      options.*member = nb::cast<T>(value);
+    }, f.member);
+    return;
+  }
+  throw Error(ErrorCode::invalid_option, "build(): unknown build option '" + name + "'");
+}
+
+nb::object get_build_option(const BuildOptions& options, const BuildOptionField& f) {
+  return std::visit([&](auto member) { return nb::cast(options.*member); }, f.member);
+}
+
 }  // namespace
 
 void bind_accel(nb::module_& m) {
@@ -84,6 +106,17 @@ void bind_accel(nb::module_& m) {
         return d;
       },
       "Every registered structure: None where it can be built here, else the reason.");
+  m.def(
+      "build_option_fields",
+      [] {
+        // (name, check, help, default) of each build option, in the order of the list
+        const BuildOptions defaults;
+        nb::list fields;
+        for (const BuildOptionField& f : build_option_fields)
+          fields.append(nb::make_tuple(f.name, f.check, f.help, get_build_option(defaults, f)));
+        return fields;
+      },
+      "The build options Accel.build takes: (name, check, help, default) each.");
   m.def("kernels", &kernels,
         "Instruction sets this CPU runs the SIMD kernels for, narrowest first: the values of "
         "kernel= besides 'auto'.");
@@ -92,29 +125,11 @@ void bind_accel(nb::module_& m) {
       .def_static(
           "build",
           [](const Mesh& mesh, const std::string& structure, unsigned threads,
-             std::uint32_t max_leaf_size, std::uint32_t min_leaf_size, std::uint32_t bin_count,
-             float traversal_cost, float intersection_cost, float spatial_alpha,
-             std::uint32_t spatial_bins, float reference_budget, const std::string& optimize_from,
-             std::uint32_t optimize_iterations, double optimize_seconds,
-             const std::string& collapse_from, const std::string& kernel, bool packets,
-             nb::object progress) {
+             const nb::dict& given, nb::object progress) {
             BuildOptions options;
             options.structure = structure;
             options.threads = threads;
-            options.max_leaf_size = max_leaf_size;
-            options.min_leaf_size = min_leaf_size;
-            options.bin_count = bin_count;
-            options.traversal_cost = traversal_cost;
-            options.intersection_cost = intersection_cost;
-            options.spatial_alpha = spatial_alpha;
-            options.spatial_bins = spatial_bins;
-            options.reference_budget = reference_budget;
-            options.optimize_from = optimize_from;
-            options.optimize_iterations = optimize_iterations;
-            options.optimize_seconds = optimize_seconds;
-            options.collapse_from = collapse_from;
-            options.kernel = kernel;
-            options.packets = packets;
+            for (const auto& [key, value] : given) set_build_option(options, key, value);
             PythonCall call("build()");
             options.interrupt = call.interrupt();
             call.report_progress(progress);
@@ -122,12 +137,9 @@ void bind_accel(nb::module_& m) {
             call.run([&] { built.emplace(Accel::build(Mesh(mesh), options)); });
             return std::move(*built);
           },
-          nb::arg("mesh"), nb::arg("structure"), nb::arg("threads"), nb::arg("max_leaf_size"),
-          nb::arg("min_leaf_size"), nb::arg("bin_count"), nb::arg("traversal_cost"),
-          nb::arg("intersection_cost"), nb::arg("spatial_alpha"), nb::arg("spatial_bins"),
-          nb::arg("reference_budget"), nb::arg("optimize_from"), nb::arg("optimize_iterations"),
-          nb::arg("optimize_seconds"), nb::arg("collapse_from"), nb::arg("kernel"),
-          nb::arg("packets"), nb::arg("progress").none() = nb::none())
+          nb::arg("mesh"), nb::arg("structure"), nb::arg("threads"), nb::arg("options"),
+          nb::arg("progress").none() = nb::none(),
+          "Build over a copy of mesh; options: {name: value} of build_option_fields().")
       .def(
           "intersect",
           [](const Accel& self, Rows origins, Rows directions, Floats tmin, Floats tmax,
@@ -192,20 +204,7 @@ void bind_accel(nb::module_& m) {
         for (const auto& [name, o] : all) {
           nb::dict d;
           d["structure"] = o.structure;
-          d["max_leaf_size"] = o.max_leaf_size;
-          d["min_leaf_size"] = o.min_leaf_size;
-          d["bin_count"] = o.bin_count;
-          d["traversal_cost"] = o.traversal_cost;
-          d["intersection_cost"] = o.intersection_cost;
-          d["spatial_alpha"] = o.spatial_alpha;
-          d["spatial_bins"] = o.spatial_bins;
-          d["reference_budget"] = o.reference_budget;
-          d["optimize_from"] = o.optimize_from;
-          d["optimize_iterations"] = o.optimize_iterations;
-          d["optimize_seconds"] = o.optimize_seconds;
-          d["collapse_from"] = o.collapse_from;
-          d["kernel"] = o.kernel;
-          d["packets"] = o.packets;
+          for (const BuildOptionField& f : build_option_fields) d[f.name] = get_build_option(o, f);
           presets[name] = d;
         }
         return presets;

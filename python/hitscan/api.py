@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numbers
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Optional
 
 import numpy as np
 
@@ -283,7 +283,9 @@ class Scene:
         self.structure = options["structure"]
         self.threads = options["threads"]
         self.options = dict(options)
-        self._accel = _core.Accel.build(mesh._core, **options, progress=progress)
+        rest = {k: v for k, v in options.items() if k not in ("structure", "threads")}
+        self._accel = _core.Accel.build(mesh._core, self.structure, self.threads, rest,
+                                        progress=progress)
 
     def _rays(self, where: str, origins: Any, directions: Any, tmin: Any, tmax: Any):
         o = _ray_rows(where, "origins", origins)
@@ -384,81 +386,105 @@ def _float_option(where: str, name: str, value: Any) -> float:
     return float(value)
 
 
-def build(mesh: Any, faces: Any = None, *, structure: str | None = None,
-          preset: str = "balanced", threads: int = 0, max_leaf_size: int | None = None,
-          min_leaf_size: int | None = None, bin_count: int | None = None,
-          traversal_cost: float | None = None, intersection_cost: float | None = None,
-          spatial_alpha: float | None = None, spatial_bins: int | None = None,
-          reference_budget: float | None = None, optimize_from: str | None = None,
-          optimize_iterations: int | None = None, optimize_seconds: float | None = None,
-          collapse_from: str | None = None, kernel: str | None = None,
-          packets: bool | None = None, progress: Any = None) -> Scene:
-    """Build an acceleration structure.
+def _str_option(where: str, name: str, value: Any) -> str:
+    if not isinstance(value, str):
+        raise HitscanError(f"{where}: {name} = {value!r}; expected a string")
+    return value
 
-    mesh: a hitscan.Mesh, a trimesh.Trimesh, a file path, or (V, 3) vertices with faces.
-    preset: "fast", "balanced" (default) or "best"; it picks the structure and the options
-        below, and any option given explicitly overrides it (see hitscan.presets()).
-    structure: one of hitscan.structures(); the default is the preset's ("bvh8").
-    threads: threads for the build and, by default, for queries (0 = all cores).
-    max_leaf_size: max triangles per leaf (1..65535); larger builds faster, traces slower.
-    min_leaf_size: SAH builders make a leaf of any node this small (1..max_leaf_size).
-    bin_count: bvh2.binned's bins per axis (2..4096); more bins, better splits, slower build.
-    traversal_cost, intersection_cost: the SAH's cost of an inner node and of a triangle
-        test (>= 0 and > 0); a higher traversal cost gives shallower trees, bigger leaves.
-    spatial_alpha: bvh2.sbvh tries spatial splits where an object split's children overlap
-        by more than this fraction of the root's area (0..1, default 1e-5; 1 = never).
-    spatial_bins: bvh2.sbvh's candidate planes per axis for spatial splits (2..4096, 32).
-    reference_budget: bvh2.sbvh's most leaf references per triangle (1..16, default 2).
-    optimize_from: bvh2.optimized's starting tree, any bvh2.* but itself ("bvh2.binned").
-    optimize_iterations: bvh2.optimized stops after this many reinsertion batches (0, the
-        default: when the SAH cost stops improving).
-    optimize_seconds: bvh2.optimized stops after this many seconds (0, the default: none).
-    collapse_from: bvh4/bvh8's binary tree, collapsed into the wide one: any bvh2.*
-        structure ("bvh2.optimized", a reinserted binned tree, by default); the options
-        above apply to it.
-    kernel: bvh4/bvh8's SIMD instruction set: "auto" (default: the widest this CPU runs) or
-        one of hitscan.kernels().
-    packets: bvh4/bvh8 trace each group of 16 consecutive rays sharing their direction signs
-        and dominant axis as a packet (default True; camera rays in scanline or tile order
-        and shadow rays towards one light gain); the hits are the same either way.
-    progress: True draws a bar per build stage on stderr (tqdm); a callable(stage, done) hears
-        each stage's name ("bvh2.binned", "bvh2.optimized", ...) and its share done in [0, 1],
-        or -1 where the stage cannot tell, on the calling thread every 20 ms or so and with 1
-        at its end; what it raises stops the build and is re-raised. Collapsing to a wide tree
-        reports nothing.
-    """
+
+def _bool_option(where: str, name: str, value: Any) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise HitscanError(f"{where}: {name} = {value!r}; expected True or False")
+    return bool(value)
+
+
+@dataclass(frozen=True)
+class BuildOption:
+    """One keyword of build(), as the native module describes it (the one description of the
+    build options for Python: python/bindings/build_options.hpp)."""
+    name: str
+    check: str   # count, positive, cost, positive_cost, name or switch
+    help: str
+    default: Any  # BuildOptions' default; the presets may pick another
+
+    @property
+    def python_type(self) -> type:
+        return {"count": int, "positive": int, "cost": float, "positive_cost": float,
+                "name": str, "switch": bool}[self.check]
+
+
+#: build()'s keywords past structure, preset and threads, in the order of the description.
+BUILD_OPTIONS: dict[str, BuildOption] = {
+    f[0]: BuildOption(*f) for f in _core.build_option_fields()}
+
+_CHECKS = {"count": _uint_option, "positive": _uint_option, "cost": _float_option,
+           "positive_cost": _float_option, "name": _str_option, "switch": _bool_option}
+
+
+def build(mesh: Any, faces: Any = None, *, structure: str | None = None,
+          preset: str = "balanced", threads: int = 0, progress: Any = None,
+          **options: Any) -> Scene:
     where = "build()"
+    unknown = [k for k in options if k not in BUILD_OPTIONS]
+    if unknown:
+        raise TypeError(f"{where} got an unexpected keyword argument {unknown[0]!r}; build "
+                        f"options: {', '.join(BUILD_OPTIONS)}")
     m = as_mesh(mesh, faces, where)
     all_presets = presets()
     if preset not in all_presets:
         raise HitscanError(f"{where}: preset = {preset!r}; expected one of: "
                            f"{', '.join(all_presets)}")
-    options = dict(all_presets[preset])
+    chosen = dict(all_presets[preset])
     if structure is not None:
         if not isinstance(structure, str):
             raise HitscanError(f"{where}: structure = {structure!r}; expected a name from "
                                f"hitscan.structures(): {', '.join(structures())}")
-        options["structure"] = structure
-    for name, value in (("max_leaf_size", max_leaf_size), ("min_leaf_size", min_leaf_size),
-                        ("bin_count", bin_count), ("spatial_bins", spatial_bins),
-                        ("optimize_iterations", optimize_iterations)):
-        if value is not None:
-            options[name] = _uint_option(where, name, value)
-    for name, value in (("traversal_cost", traversal_cost),
-                        ("intersection_cost", intersection_cost),
-                        ("spatial_alpha", spatial_alpha), ("reference_budget", reference_budget),
-                        ("optimize_seconds", optimize_seconds)):
-        if value is not None:
-            options[name] = _float_option(where, name, value)
-    for name, value in (("optimize_from", optimize_from), ("collapse_from", collapse_from),
-                        ("kernel", kernel)):
-        if value is not None:
-            if not isinstance(value, str):
-                raise HitscanError(f"{where}: {name} = {value!r}; expected a string")
-            options[name] = value
-    if packets is not None:
-        if not isinstance(packets, (bool, np.bool_)):
-            raise HitscanError(f"{where}: packets = {packets!r}; expected True or False")
-        options["packets"] = bool(packets)
-    options["threads"] = _threads(where, threads)
-    return Scene(m, options, build_progress(where, progress))
+        chosen["structure"] = structure
+    for name, value in options.items():
+        if value is not None:  # None: the preset's value
+            chosen[name] = _CHECKS[BUILD_OPTIONS[name].check](where, name, value)
+    chosen["threads"] = _threads(where, threads)
+    return Scene(m, chosen, build_progress(where, progress))
+
+
+def _describe_build() -> None:
+    """build()'s docstring and signature, from BUILD_OPTIONS: help(), IDEs and inspect show
+    every option with its type, though build() takes them as **options."""
+    import inspect
+    import textwrap
+
+    lines = [
+        "Build an acceleration structure.",
+        "",
+        "mesh: a hitscan.Mesh, a trimesh.Trimesh, a file path, or (V, 3) vertices with faces.",
+        "preset: \"fast\", \"balanced\" (default) or \"best\"; it picks the structure and the "
+        "options below, and any option given explicitly (not None) overrides it (see "
+        "hitscan.presets()).",
+        "structure: one of hitscan.structures(); the default is the preset's (\"bvh8\").",
+        "threads: threads for the build and, by default, for queries (0 = all cores).",
+        "progress: True draws a bar per build stage on stderr (tqdm); a callable(stage, done) "
+        "hears each stage's name (\"bvh2.binned\", \"bvh2.optimized\", ...) and its share done "
+        "in [0, 1], or -1 where the stage cannot tell, on the calling thread every 20 ms or so "
+        "and with 1 at its end; what it raises stops the build and is re-raised. Collapsing to "
+        "a wide tree reports nothing.",
+    ]
+    balanced = presets()["balanced"]
+    for o in BUILD_OPTIONS.values():
+        lines.append(f"{o.name}: {o.help} (default {balanced.get(o.name, o.default)!r}).")
+    wrapped = []
+    for line in lines:
+        wrapped += textwrap.wrap(line, 92, subsequent_indent="    ") or [""]
+    build.__doc__ = "\n".join(wrapped)
+    P = inspect.Parameter
+    params = [P("mesh", P.POSITIONAL_OR_KEYWORD, annotation=Any),
+              P("faces", P.POSITIONAL_OR_KEYWORD, default=None, annotation=Any),
+              P("structure", P.KEYWORD_ONLY, default=None, annotation=Optional[str]),
+              P("preset", P.KEYWORD_ONLY, default="balanced", annotation=str),
+              P("threads", P.KEYWORD_ONLY, default=0, annotation=int),
+              P("progress", P.KEYWORD_ONLY, default=None, annotation=Any)]
+    params += [P(o.name, P.KEYWORD_ONLY, default=None, annotation=Optional[o.python_type])
+               for o in BUILD_OPTIONS.values()]
+    build.__signature__ = inspect.Signature(params, return_annotation=Scene)
+
+
+_describe_build()

@@ -122,44 +122,25 @@ def _on_off(text: str) -> bool:
 
 
 def _add_build_options(p) -> None:
-    """The build options of hitscan.build(), for every structure a command builds."""
-    from .api import presets
+    """The build options of hitscan.build(), for every structure a command builds: one flag
+    per option of its description (api.BUILD_OPTIONS), --max-leaf-size for max_leaf_size."""
+    from .api import BUILD_OPTIONS, presets
 
     g = p.add_argument_group("build options (applied to every structure built; see "
                              "hitscan.presets())")
     g.add_argument("--preset", choices=list(presets()), default=None,
                    help="preset whose options the others override (default: balanced)")
-    g.add_argument("--max-leaf-size", type=_positive, default=None, metavar="N",
-                   help="max triangles per leaf (1..65535)")
-    g.add_argument("--min-leaf-size", type=_positive, default=None, metavar="N",
-                   help="SAH builders: nodes this small become leaves (1..max leaf size)")
-    g.add_argument("--bin-count", type=_count, default=None, metavar="K",
-                   help="bvh2.binned: bins per axis (2..4096)")
-    g.add_argument("--traversal-cost", type=_cost, default=None, metavar="C",
-                   help="SAH cost of an inner node, in triangle tests (>= 0)")
-    g.add_argument("--intersection-cost", type=_positive_cost, default=None, metavar="C",
-                   help="SAH cost of a triangle test (> 0)")
-    g.add_argument("--spatial-alpha", type=_cost, default=None, metavar="A",
-                   help="bvh2.sbvh: try spatial splits where children overlap by more than "
-                        "A x the root's area (0..1, default 1e-5)")
-    g.add_argument("--spatial-bins", type=_count, default=None, metavar="K",
-                   help="bvh2.sbvh: spatial split planes per axis (2..4096, default 32)")
-    g.add_argument("--reference-budget", type=_positive_cost, default=None, metavar="R",
-                   help="bvh2.sbvh: at most R leaf references per triangle (1..16, default 2)")
-    g.add_argument("--optimize-from", default=None, metavar="NAME",
-                   help="bvh2.optimized: the binary tree it improves (default bvh2.binned)")
-    g.add_argument("--optimize-iterations", type=_count, default=None, metavar="N",
-                   help="bvh2.optimized: at most N reinsertion batches (0 = until no gain)")
-    g.add_argument("--optimize-seconds", type=_cost, default=None, metavar="S",
-                   help="bvh2.optimized: at most S seconds (0 = no limit)")
-    g.add_argument("--collapse-from", default=None, metavar="NAME",
-                   help="bvh4/bvh8: the binary tree collapsed (any bvh2.* structure, "
-                        "default bvh2.binned)")
-    g.add_argument("--kernel", default=None, metavar="ISA",
-                   help="bvh4/bvh8: SIMD kernels, auto (default) or one of "
-                        "hitscan.kernels() (scalar, sse4, avx2, avx512)")
-    g.add_argument("--packets", default=None, type=_on_off, metavar="on|off",
-                   help="bvh4/bvh8: trace coherent groups of 16 rays as packets (default on)")
+    kinds = {"count": (_count, "N"), "positive": (_positive, "N"), "cost": (_cost, "X"),
+             "positive_cost": (_positive_cost, "X"), "name": (str, "NAME"),
+             "switch": (_on_off, "on|off")}
+    balanced = presets()["balanced"]
+    for o in BUILD_OPTIONS.values():
+        kind, metavar = kinds[o.check]
+        default = balanced.get(o.name, o.default)
+        shown = ("on" if default else "off") if o.check == "switch" else default
+        g.add_argument("--" + o.name.replace("_", "-"), type=kind, default=None,
+                       metavar=metavar, dest=o.name,
+                       help=f"{o.help} (default: {shown})".replace("%", "%%"))
 
 
 def _build_options(command: str, args) -> dict:

@@ -265,3 +265,38 @@ def test_shared_scenes_against_naive(name, structure):
     d = rng.normal(size=(n, 3))
     assert_hits_match(naive.intersect(o, d), scene.intersect(o, d))
     np.testing.assert_array_equal(naive.occluded(o, d), scene.occluded(o, d))
+
+
+def test_build_options_described_once():
+    """Every BuildOptions field of the C++ header is in the description build() is made from
+    (python/bindings/build_options.hpp), and build()'s signature, docstring, the presets, the
+    CLI flags and the stats table all follow it."""
+    import inspect
+    import re
+    from pathlib import Path
+
+    from hitscan.api import BUILD_OPTIONS
+    from hitscan.bench.stats import BUILD_OPTIONS as STATS_OPTIONS
+    from hitscan.cli import _parser
+
+    header = (Path(__file__).resolve().parents[2] / "include/hitscan/options.hpp").read_text()
+    body = header[header.index("struct BuildOptions {"):header.index("static BuildOptions fast()")]
+    fields = set(re.findall(r"^\s+[\w:<>]+\*? (\w+) = ", body, re.M))
+    assert {"max_leaf_size", "packets", "gpu_persistent", "interrupt"} <= fields
+    assert fields - {"structure", "threads", "interrupt"} == set(BUILD_OPTIONS)
+    params = inspect.signature(hitscan.build).parameters
+    doc = hitscan.build.__doc__
+    flags = _parser().parse_args(["stats"])
+    for name, o in BUILD_OPTIONS.items():
+        assert params[name].kind is inspect.Parameter.KEYWORD_ONLY and name + ":" in doc
+        assert hasattr(flags, name), name
+        assert set(hitscan.presets()["fast"]) == {"structure", *BUILD_OPTIONS}
+    assert STATS_OPTIONS == ("preset", *BUILD_OPTIONS)
+    # each kind of value is checked by its description
+    with pytest.raises(hitscan.HitscanError, match="gpu_sort_rays = 1; expected True or False"):
+        hitscan.build([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]], gpu_sort_rays=1)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'max_leaf'"):
+        hitscan.build([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]], max_leaf=4)
+    scene = hitscan.build([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]], structure="bvh2.binned",
+                          traversal_cost=2, max_leaf_size=None)
+    assert scene.stats()["traversal_cost"] == 2.0

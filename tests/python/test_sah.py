@@ -82,7 +82,7 @@ def test_presets_content():
     keys = {"structure", "max_leaf_size", "min_leaf_size", "bin_count", "traversal_cost",
             "intersection_cost", "spatial_alpha", "spatial_bins", "reference_budget",
             "optimize_from", "optimize_iterations", "optimize_seconds", "collapse_from",
-            "kernel", "packets"}
+            "kernel", "packets", "gpu_speculative", "gpu_sort_rays", "gpu_persistent"}
     for name, options in p.items():
         assert set(options) == keys, name
         assert options["structure"] in hitscan.structures()

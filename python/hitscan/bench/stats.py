@@ -16,14 +16,12 @@ import numpy as np
 
 from .._core import HitscanError
 from .._optional import require
-from ..api import build, presets, structures as registered_structures
+from ..api import BUILD_OPTIONS as api_build_options, build, presets
+from ..api import structures as registered_structures
 from ..progress import BuildBar
 
 #: Build options that `hitscan stats` and `hitscan bench` pass on to hitscan.build().
-BUILD_OPTIONS = ("preset", "max_leaf_size", "min_leaf_size", "bin_count", "traversal_cost",
-                 "intersection_cost", "spatial_alpha", "spatial_bins", "reference_budget",
-                 "optimize_from", "optimize_iterations", "optimize_seconds", "collapse_from",
-                 "kernel", "packets")
+BUILD_OPTIONS = ("preset", *api_build_options)
 
 #: The quality figures of Scene.stats() that bench and stats report.
 QUALITY_KEYS = ("kernel", "nodes", "leaves", "depth", "average_leaf_depth", "memory_bytes",
