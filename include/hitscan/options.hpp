@@ -68,8 +68,8 @@ struct BuildOptions {
   double optimize_seconds = 0.0;
   /// bvh4, bvh8: the binary BVH that is collapsed into the wide one (any bvh2.* structure);
   /// its options above apply. The default, a binned SAH tree improved by reinsertion, traces
-  /// diffuse and random rays 5-35% faster than the plain binned tree on the architectural
-  /// scenes, for twice its build time (docs/results/better_trees_*.txt).
+  /// diffuse and random rays faster than the plain binned tree on the architectural scenes,
+  /// for twice its build time (docs/results/better_trees_*.txt).
   std::string collapse_from = "bvh2.optimized";
   /// bvh4, bvh8: instruction set of the traversal kernels: "auto" (the widest this CPU runs),
   /// "scalar", "sse4", "avx2" or "avx512". Naming one the CPU lacks is an error.

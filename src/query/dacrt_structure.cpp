@@ -32,8 +32,8 @@ class DacrtStructure final : public PolicyStructure<DacrtStructure> {
   }
 
   // Large items: the recursion's top levels cost a pass over every triangle per item,
-  // whatever its number of rays (on Sibenik, random rays trace 30% faster in items of 256k
-  // rays than of 64k, 3x faster than of 8k). Eight items still spread a batch over a few cores.
+  // whatever its number of rays (measured: docs/results/README.md, DACRT, "Items"). Eight
+  // items still spread a batch over a few cores.
   std::size_t ray_grain(std::size_t count) const override {
     return std::clamp(count / 8, min_batch_rays, max_batch_rays);
   }

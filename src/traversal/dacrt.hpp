@@ -207,8 +207,8 @@ class DacrtTracer {
   /// The cheapest of `candidates` evenly spaced planes across the cell's longest axis, by the
   /// SAH: the probability that a ray of the cell reaches each half (area ratio, or the sampled
   /// fraction) times the triangles there, plus a box test per half. One axis rather than
-  /// three: on the shared scenes the split pass costs a third and the splits lose little
-  /// (dacrt is 15-35% faster). Triangle counts are binned from their boxes' ends; the exact
+  /// three: the split pass costs a third and the splits lose little (measured:
+  /// docs/results/README.md, DACRT, "One split axis"). Triangle counts are binned from their boxes' ends; the exact
   /// assignment is made later, by the same rule, when the halves are visited.
   Split choose_split(const Aabb& box, std::uint32_t r0, std::uint32_t r1, std::uint32_t t0,
                      std::uint32_t t1) {

@@ -37,9 +37,8 @@ struct RayCounters {
 /// ray's origin (see box_slack). 2^-16 is some 256 float spacings: far beyond a triangle's
 /// rounding in t, even for rays grazing it (no tree differed from naive on rays down to 1e-6
 /// degrees off a triangle's plane). The reach costs work: boxes just behind the origin and
-/// just beyond the closest hit are entered. Callgrind, bvh8, bench rays of Sibenik and Crytek
-/// Sponza against no slack: primary -0.8 to -0.9%, shadow +0.0/+0.5%, diffuse (rays starting
-/// on a surface) +1.1/+1.6%, random +0.3/+0.2%; at 2^-12 diffuse was +3.7/+5.6%.
+/// just beyond the closest hit are entered: about 1% more instructions at most (callgrind
+/// against no slack: docs/results/README.md, issue 18, "Box slack").
 inline constexpr float box_slack_share = 0x1p-16f;
 
 /// How far beyond (tmin, tmax), in units of t, the box tests of a ray must reach so that no box
