@@ -32,6 +32,8 @@
 #include "geometry/vec.hpp"
 #include "builders/collapse.hpp"
 #include "builders/prim_ref.hpp"
+#include "bench_rays.hpp"
+#include "driver_args.hpp"
 #include "hitscan/hitscan.hpp"
 #include "metrics/tree_quality.hpp"
 #include "optimize/reinsertion.hpp"
@@ -53,66 +55,36 @@ struct Args {
   bool json = false;
 };
 
-[[noreturn]] void usage(const char* why) {
-  std::fprintf(stderr,
-               "hitscan_bench_build: %s\nusage: hitscan_bench_build [scene.ply] [--soup N] "
-               "[--runs N] [--threads 1,2] [--structure NAME] [--preset P] [--trace N] "
-               "[--optimize-iterations N] [--json] "
-               "[--write-embree-input DIR]\n",
-               why);
-  std::exit(2);
-}
+constexpr const char* usage_line =
+    "[scene.ply] [--soup N] [--runs N] [--threads 1,2] [--structure NAME] [--preset P] "
+    "[--trace N] [--optimize-iterations N] [--json] [--write-embree-input DIR]";
 
 Args parse(int argc, char** argv) {
+  driver::program = "hitscan_bench_build";
+  driver::usage_line = usage_line;
   Args a;
-  for (int i = 1; i < argc; ++i) {
-    const std::string s = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) usage(("missing value after " + s).c_str());
-      return argv[++i];
-    };
-    auto number = [&](const std::string& v) -> unsigned long {
-      char* end = nullptr;
-      const unsigned long n = std::strtoul(v.c_str(), &end, 10);
-      if (v.empty() || *end != '\0') usage((s + " expects a number, got '" + v + "'").c_str());
-      return n;
-    };
-    if (s == "--soup") a.soup = number(value());
-    else if (s == "--runs") a.runs = std::max(1, int(number(value())));
-    else if (s == "--threads") {
+  for (driver::Flags f(argc, argv); f.next();) {
+    if (f.is("--soup")) a.soup = std::size_t(f.integer(1, LONG_MAX));
+    else if (f.is("--runs")) a.runs = int(f.integer(1));
+    else if (f.is("--threads")) {
       a.threads.clear();
-      std::stringstream list(value());
-      for (std::string t; std::getline(list, t, ',');) a.threads.push_back(unsigned(number(t)));
-    } else if (s == "--structure") a.structure = value();
-    else if (s == "--preset") {
-      a.preset = value();
-      if (a.preset != "fast" && a.preset != "balanced" && a.preset != "best")
-        usage("--preset expects fast, balanced or best");
-    } else if (s == "--trace") a.trace = number(value());
-    else if (s == "--optimize-iterations") a.optimize_iterations = long(number(value()));
-    else if (s == "--json") a.json = true;
-    else if (s == "--write-embree-input") a.embree_dir = value();
-    else if (s == "-h" || s == "--help") usage("help");
-    else if (!s.empty() && s[0] == '-') usage(("unknown option " + s).c_str());
-    else if (a.scene_path.empty()) a.scene_path = s;
-    else usage("more than one scene given");
+      for (long t : f.integers(0)) a.threads.push_back(unsigned(t));
+    } else if (f.is("--structure")) a.structure = f.value();
+    else if (f.is("--preset")) a.preset = driver::names_from(f.value(), "--preset", {"fast", "balanced", "best"})[0];
+    else if (f.is("--trace")) a.trace = std::size_t(f.integer(0, LONG_MAX));
+    else if (f.is("--optimize-iterations")) a.optimize_iterations = f.integer(0, LONG_MAX);
+    else if (f.is("--json")) a.json = true;
+    else if (f.is("--write-embree-input")) a.embree_dir = f.value();
+    else if (f.is("-h") || f.is("--help")) driver::fail("help");
+    else if (!f.arg().empty() && f.arg()[0] == '-') driver::fail("unknown option " + f.arg());
+    else if (a.scene_path.empty()) a.scene_path = f.arg();
+    else driver::fail("more than one scene given");
   }
-  if (a.threads.empty()) usage("--threads needs at least one count");
   return a;
 }
 
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
-template <typename F>
-double seconds(F&& f) {
-  const auto start = std::chrono::steady_clock::now();
-  f();
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
+using driver::median;
+using driver::seconds;
 
 // The mesh as "HSMESH01" and one ray as "HSRAYS01" (formats in bench/embree3_peer.cpp).
 void write_embree_input(const ht::Scene& scene, const std::string& dir) {
@@ -184,34 +156,8 @@ BuildOptions options_for(const Args& a, unsigned threads) {
   return o;
 }
 
-struct RaySet {
-  const char* name;
-  ht::Rays rays;
-  bool any_hit;
-};
-
-// bench_trace's three generated kinds: camera, random, surface points to a light.
-std::vector<RaySet> make_ray_sets(const ht::Scene& scene, std::size_t n) {
-  std::vector<RaySet> sets;
-  const auto side = static_cast<std::size_t>(std::max(1.0, std::sqrt(double(n))));
-  sets.push_back({"primary", ht::primary_rays(scene, side, side), false});
-  ht::Rays random = ht::random_rays(scene, n, 11);
-  std::fill(random.tmin.begin(), random.tmin.end(), 0.0f);
-  std::fill(random.tmax.begin(), random.tmax.end(), ht::inf);
-  sets.push_back({"random", std::move(random), false});
-  Vec3f lo, hi;
-  scene.bounds(lo, hi);
-  const Vec3f light = (lo + hi) * 0.5f + Vec3f{0.1f, 0.6f, 0.2f} * std::max(hi.y - lo.y, 1e-3f);
-  const ht::Rays from = ht::rays_from_triangles(scene, n, 12);
-  ht::Rays shadow;
-  for (std::size_t i = 0; i < from.size(); ++i) {
-    const Vec3f o = from.origin(i), d = light - o;
-    if (d.x == 0 && d.y == 0 && d.z == 0) continue;
-    shadow.add(o, d, 1e-4f, 1.0f);
-  }
-  sets.push_back({"shadow", std::move(shadow), true});
-  return sets;
-}
+using bench::make_ray_sets;
+using bench::RaySet;
 
 }  // namespace
 
@@ -219,15 +165,7 @@ std::vector<RaySet> make_ray_sets(const ht::Scene& scene, std::size_t n) {
 extern "C" __attribute__((noinline)) std::size_t hitscan_bench_build_trace_region(
     const hitscan::Accel* accel, const hitscan::RayBatchView* rays, int any_hit,
     unsigned threads, float* t, std::int32_t* prim, std::uint8_t* occ) {
-  std::size_t hits = 0;
-  if (any_hit) {
-    accel->occluded(*rays, occ, {threads});
-    for (std::size_t i = 0; i < rays->count; ++i) hits += occ[i];
-  } else {
-    accel->intersect(*rays, {t, prim, nullptr, nullptr}, {threads});
-    for (std::size_t i = 0; i < rays->count; ++i) hits += prim[i] != hitscan::invalid_prim;
-  }
-  return hits;
+  return bench::trace_counting_hits(accel, rays, any_hit, threads, t, prim, occ);
 }
 
 int main(int argc, char** argv) {
@@ -277,7 +215,7 @@ int main(int argc, char** argv) {
             hits = hitscan_bench_build_trace_region(&accel, &view, set.any_hit, threads,
                                                     t.data(), prim.data(), occ.data());
           });
-          traced += ", \"" + std::string(set.name) + "\": {\"rays\": " +
+          traced += ", \"" + set.name + "\": {\"rays\": " +
                     std::to_string(view.count) + ", \"hits\": " + std::to_string(hits) +
                     ", \"mrays_per_s\": " + std::to_string(double(view.count) / s * 1e-6) + "}";
         }

@@ -26,6 +26,8 @@
 #include <string>
 #include <vector>
 
+#include "bench_rays.hpp"
+#include "driver_args.hpp"
 #include "geometry/vec.hpp"
 #include "hitscan/hitscan.hpp"
 #include "scenes.hpp"
@@ -58,94 +60,46 @@ hitscan::BuildOptions options_for(const std::string& name, unsigned threads, boo
   return o;
 }
 
-[[noreturn]] void usage(const char* why) {
-  std::fprintf(stderr,
-               "hitscan_bench_trace: %s\nusage: hitscan_bench_trace [scene.ply] [--soup N] "
-               "[--rays N] [--runs N] [--threads N] [--structures a,b] [--no-packets] [--naive] "
-               "[--json] [--list] [--ray-file NAME=PATH]\n(a structure may name its kernel: bvh8@avx2)\n",
-               why);
-  std::exit(2);
-}
+constexpr const char* usage_line =
+    "[scene.ply] [--soup N] [--rays N] [--runs N] [--threads N] [--structures a,b] "
+    "[--no-packets] [--naive] [--json] [--list] [--ray-file NAME=PATH]\n"
+    "(a structure may name its kernel: bvh8@avx2)";
 
 Args parse(int argc, char** argv) {
+  driver::program = "hitscan_bench_trace";
+  driver::usage_line = usage_line;
   Args a;
-  for (int i = 1; i < argc; ++i) {
-    const std::string s = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) usage(("missing value after " + s).c_str());
-      return argv[++i];
-    };
-    auto number = [&]() -> unsigned long {
-      const std::string v = value();
-      char* end = nullptr;
-      const unsigned long n = std::strtoul(v.c_str(), &end, 10);
-      if (v.empty() || *end != '\0') usage((s + " expects a number, got '" + v + "'").c_str());
-      return n;
-    };
-    if (s == "--soup") a.soup = number();
-    else if (s == "--rays") a.rays = number();
-    else if (s == "--runs") a.runs = std::max(1, int(number()));
-    else if (s == "--threads") a.threads = unsigned(number());
-    else if (s == "--structures") {
-      std::stringstream list(value());
-      for (std::string name; std::getline(list, name, ',');)
+  for (driver::Flags f(argc, argv); f.next();) {
+    if (f.is("--soup")) a.soup = std::size_t(f.integer(1, LONG_MAX));
+    else if (f.is("--rays")) a.rays = std::size_t(f.integer(1, LONG_MAX));
+    else if (f.is("--runs")) a.runs = int(f.integer(1));
+    else if (f.is("--threads")) a.threads = unsigned(f.integer(0));
+    else if (f.is("--structures")) {
+      for (const std::string& name : driver::split(f.value(), ','))
         if (!name.empty()) a.structures.push_back(name);
-    } else if (s == "--ray-file") {
-      const std::string v = value();
-      const std::size_t eq = v.find('=');
-      if (eq == std::string::npos || eq == 0) usage("--ray-file expects NAME=PATH");
-      a.ray_files.emplace_back(v.substr(0, eq), v.substr(eq + 1));
-    } else if (s == "--naive") a.naive = true;
-    else if (s == "--no-packets") a.packets = false;
-    else if (s == "--json") a.json = true;
-    else if (s == "--list") a.list = true;
-    else if (s == "-h" || s == "--help") usage("help");
-    else if (!s.empty() && s[0] == '-') usage(("unknown option " + s).c_str());
-    else if (a.scene_path.empty()) a.scene_path = s;
-    else usage("more than one scene given");
+    } else if (f.is("--ray-file")) a.ray_files.push_back(f.name_and_path());
+    else if (f.is("--naive")) a.naive = true;
+    else if (f.is("--no-packets")) a.packets = false;
+    else if (f.is("--json")) a.json = true;
+    else if (f.is("--list")) a.list = true;
+    else if (f.is("-h") || f.is("--help")) driver::fail("help");
+    else if (!f.arg().empty() && f.arg()[0] == '-') driver::fail("unknown option " + f.arg());
+    else if (a.scene_path.empty()) a.scene_path = f.arg();
+    else driver::fail("more than one scene given");
   }
-  if (a.soup == 0 || a.rays == 0) usage("--soup and --rays must be positive");
   return a;
 }
+
+using driver::median;
 
 double seconds_since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
 
-struct RaySet {
-  std::string name;
-  ht::Rays rays;
-  bool any_hit;  // occluded() instead of intersect()
-};
+using bench::make_ray_sets;
+using bench::RaySet;
 
-std::vector<RaySet> make_ray_sets(const ht::Scene& scene, std::size_t n) {
-  std::vector<RaySet> sets;
-  const auto side = static_cast<std::size_t>(std::max(1.0, std::sqrt(double(n))));
-  sets.push_back({"primary", ht::primary_rays(scene, side, side), false});
-  ht::Rays random = ht::random_rays(scene, n, 11);
-  std::fill(random.tmin.begin(), random.tmin.end(), 0.0f);  // plain (0, inf) rays
-  std::fill(random.tmax.begin(), random.tmax.end(), ht::inf);
-  sets.push_back({"random", std::move(random), false});
-  // Shadow rays: surface points towards a light above the scene's box, segment (1e-4, 1).
-  Vec3f lo, hi;
-  scene.bounds(lo, hi);
-  const Vec3f light = (lo + hi) * 0.5f + Vec3f{0.1f, 0.6f, 0.2f} * std::max(hi.y - lo.y, 1e-3f);
-  const ht::Rays from = ht::rays_from_triangles(scene, n, 12);
-  ht::Rays shadow;
-  for (std::size_t i = 0; i < from.size(); ++i) {
-    const Vec3f o = from.origin(i), d = light - o;
-    if (d.x == 0 && d.y == 0 && d.z == 0) continue;
-    shadow.add(o, d, 1e-4f, 1.0f);
-  }
-  sets.push_back({"shadow", std::move(shadow), true});
-  return sets;
-}
 
 // One ray set from a "HSRAYS01" file: uint64 N, uint32 query (1 = occluded), uint32 0, then
 // float32 origins [N][3], directions [N][3], tmin [N], tmax [N].
@@ -178,15 +132,7 @@ RaySet read_ray_file(const std::string& name, const std::string& path) {
 extern "C" __attribute__((noinline)) std::size_t hitscan_bench_trace_region(
     const Accel* accel, const hitscan::RayBatchView* rays, int any_hit, unsigned threads,
     float* t, std::int32_t* prim, std::uint8_t* occ) {
-  std::size_t hits = 0;
-  if (any_hit) {
-    accel->occluded(*rays, occ, {threads});
-    for (std::size_t i = 0; i < rays->count; ++i) hits += occ[i];
-  } else {
-    accel->intersect(*rays, {t, prim, nullptr, nullptr}, {threads});
-    for (std::size_t i = 0; i < rays->count; ++i) hits += prim[i] != hitscan::invalid_prim;
-  }
-  return hits;
+  return bench::trace_counting_hits(accel, rays, any_hit, threads, t, prim, occ);
 }
 
 int main(int argc, char** argv) {

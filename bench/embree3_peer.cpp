@@ -180,48 +180,23 @@ void usage() {
 
 int main(int argc, char** argv) {
   peer::program = "hitscan_embree3_peer";
-  std::string mesh_path, hits_dir, quality_name = "medium";
-  std::vector<std::pair<std::string, std::string>> ray_paths;
-  std::vector<int> thread_counts{1};
+  std::string quality_name = "medium";
   std::vector<std::string> modes{"single", "packet16"};
-  int repeat = 5;
-  bool version = false;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) fail(a + " needs a value");
-      return argv[++i];
-    };
-    if (a == "--mesh") {
-      mesh_path = value();
-    } else if (a == "--rays") {
-      const std::string v = value();
-      const auto eq = v.find('=');
-      if (eq == std::string::npos || eq == 0) fail("--rays " + v + "; expected NAME=FILE");
-      ray_paths.emplace_back(v.substr(0, eq), v.substr(eq + 1));
-    } else if (a == "--threads") {
-      thread_counts.clear();
-      for (const auto& t : split(value(), ',')) thread_counts.push_back(to_int(t, "--threads", 1));
-    } else if (a == "--repeat") {
-      repeat = to_int(value(), "--repeat", 1);
-    } else if (a == "--modes") {
-      modes = split(value(), ',');
-      for (const auto& m : modes)
-        if (m != "single" && m != "packet16")
-          fail("--modes: unknown mode '" + m + "'; expected single, packet16");
-    } else if (a == "--quality") {
-      quality_name = value();
-    } else if (a == "--hits") {
-      hits_dir = value();
-    } else if (a == "--version") {
-      version = true;
-    } else if (a == "--help" || a == "-h") {
-      usage();
-      return 0;
-    } else {
-      fail("unknown argument " + a + " (see --help)");
-    }
+  const peer::PeerArgs args = peer::parse_peer_args(argc, argv, [&](peer::Flags& f) {
+    if (f.is("--modes")) modes = peer::names_from(f.value(), "--modes", {"single", "packet16"});
+    else if (f.is("--quality")) quality_name = f.value();
+    else return false;
+    return true;
+  });
+  if (args.help) {
+    usage();
+    return 0;
   }
+  const std::string &mesh_path = args.mesh_path, &hits_dir = args.hits_dir;
+  const auto& ray_paths = args.ray_paths;
+  const std::vector<int>& thread_counts = args.thread_counts;
+  const int repeat = args.repeat;
+  const bool version = args.version;
   const std::map<std::string, RTCBuildQuality> qualities{{"low", RTC_BUILD_QUALITY_LOW},
                                                          {"medium", RTC_BUILD_QUALITY_MEDIUM},
                                                          {"high", RTC_BUILD_QUALITY_HIGH}};

@@ -1,7 +1,7 @@
 // What every peer driver in bench/ shares (hitscan_embree3_peer, hitscan_tinybvh_peer): the
-// input files python/hitscan/bench.py writes, the answer files it reads back, the JSON helpers,
-// the command-line helpers, and the timing: chunks of kChunk rays from an atomic counter over T
-// threads, as hitscan's parallel_for, and the median of R runs. Header-only; the standard
+// input files python/hitscan/bench writes, the answer files it reads back, the JSON helpers
+// and the chunked timing loop: chunks of kChunk rays from an atomic counter over T threads, as
+// hitscan's parallel_for (the arguments and medians: driver_args.hpp). Header-only; the standard
 // library only, so that each driver links its peer and nothing of hitscan.
 //
 // Input formats (little endian, no padding):
@@ -30,18 +30,14 @@
 #include <utility>
 #include <vector>
 
+#include "driver_args.hpp"
+
 namespace peer {
 
 constexpr std::size_t kChunk = 256;  // rays per work item, as hitscan's parallel_for
 constexpr float kInf = std::numeric_limits<float>::infinity();
 
-// The driver's name in error messages; each main() sets it first.
-inline const char* program = "hitscan_peer";
-
-[[noreturn]] inline void fail(const std::string& msg) {
-  std::fprintf(stderr, "%s: error: %s\n", program, msg.c_str());
-  std::exit(2);
-}
+using namespace driver;  // fail, program, timing and argument helpers
 
 inline std::vector<char> read_file(const std::string& path) {
   std::ifstream f(path, std::ios::binary | std::ios::ate);
@@ -194,28 +190,6 @@ void parallel_chunks(std::size_t n, int threads, F&& f) {
   for (auto& t : pool) t.join();
 }
 
-template <class F>
-double seconds(F&& f) {
-  const auto start = std::chrono::steady_clock::now();
-  f();
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
-
-inline double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
-// One warm-up run, then the median of repeat timed runs.
-template <class F>
-double median_seconds(int repeat, F&& run) {
-  run();
-  std::vector<double> times;
-  for (int r = 0; r < repeat; ++r) times.push_back(seconds(run));
-  return median(times);
-}
-
 inline std::string json_number(double x) {
   if (!std::isfinite(x)) return "null";
   char buf[32];
@@ -250,36 +224,34 @@ inline std::string json_int_list(const std::vector<int>& xs) {
   return out + "]";
 }
 
-inline std::vector<std::string> split(const std::string& s, char sep) {
-  std::vector<std::string> out;
-  std::size_t b = 0;
-  for (;;) {
-    const std::size_t e = s.find(sep, b);
-    out.push_back(s.substr(b, e == std::string::npos ? std::string::npos : e - b));
-    if (e == std::string::npos) return out;
-    b = e + 1;
+// The flags every peer driver takes: --mesh FILE, --rays NAME=FILE (repeatable), --threads
+// 1,2, --repeat N, --hits DIR, --version, --help.
+struct PeerArgs {
+  std::string mesh_path, hits_dir;
+  std::vector<std::pair<std::string, std::string>> ray_paths;
+  std::vector<int> thread_counts{1};
+  int repeat = 5;
+  bool version = false, help = false;
+};
+
+// Reads the command line into a; a driver's own flags go to own(f), which returns false for a
+// flag it does not know either.
+template <class Own>
+PeerArgs parse_peer_args(int argc, char** argv, Own&& own) {
+  PeerArgs a;
+  for (Flags f(argc, argv); f.next();) {
+    if (f.is("--mesh")) a.mesh_path = f.value();
+    else if (f.is("--rays")) a.ray_paths.push_back(f.name_and_path());
+    else if (f.is("--threads")) {
+      a.thread_counts.clear();
+      for (long t : f.integers(1)) a.thread_counts.push_back(int(t));
+    } else if (f.is("--repeat")) a.repeat = int(f.integer(1));
+    else if (f.is("--hits")) a.hits_dir = f.value();
+    else if (f.is("--version")) a.version = true;
+    else if (f.is("--help") || f.is("-h")) a.help = true;
+    else if (!own(f)) fail("unknown argument " + f.arg() + " (see --help)");
   }
-}
-
-inline int to_int(const std::string& s, const char* what, int lo) {
-  char* end = nullptr;
-  const long x = std::strtol(s.c_str(), &end, 10);
-  if (s.empty() || *end || x < lo || x > 4096)
-    fail(std::string(what) + " = '" + s + "'; expected an integer >= " + std::to_string(lo));
-  return static_cast<int>(x);
-}
-
-// Every name in a comma list must be one of allowed; returns the list.
-inline std::vector<std::string> names_from(const std::string& list, const char* what,
-                                           const std::vector<std::string>& allowed) {
-  std::vector<std::string> out = split(list, ',');
-  for (const auto& name : out)
-    if (std::find(allowed.begin(), allowed.end(), name) == allowed.end()) {
-      std::string expected;
-      for (const auto& a : allowed) expected += (expected.empty() ? "" : ", ") + a;
-      fail(std::string(what) + ": unknown name '" + name + "'; expected " + expected);
-    }
-  return out;
+  return a;
 }
 
 }  // namespace peer

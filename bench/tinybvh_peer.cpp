@@ -171,46 +171,22 @@ void usage() {
 
 int main(int argc, char** argv) {
   peer::program = "hitscan_tinybvh_peer";
-  std::string mesh_path, hits_dir;
-  std::vector<std::pair<std::string, std::string>> ray_paths;
-  std::vector<int> thread_counts{1};
   std::vector<std::string> layouts = kLayouts, builds = kBuilds;
-  int repeat = 5;
-  bool version = false;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) fail(a + " needs a value");
-      return argv[++i];
-    };
-    if (a == "--mesh") {
-      mesh_path = value();
-    } else if (a == "--rays") {
-      const std::string v = value();
-      const auto eq = v.find('=');
-      if (eq == std::string::npos || eq == 0) fail("--rays " + v + "; expected NAME=FILE");
-      ray_paths.emplace_back(v.substr(0, eq), v.substr(eq + 1));
-    } else if (a == "--threads") {
-      thread_counts.clear();
-      for (const auto& t : peer::split(value(), ','))
-        thread_counts.push_back(peer::to_int(t, "--threads", 1));
-    } else if (a == "--repeat") {
-      repeat = peer::to_int(value(), "--repeat", 1);
-    } else if (a == "--layouts") {
-      layouts = peer::names_from(value(), "--layouts", kLayouts);
-    } else if (a == "--builds") {
-      builds = peer::names_from(value(), "--builds", kBuilds);
-    } else if (a == "--hits") {
-      hits_dir = value();
-    } else if (a == "--version") {
-      version = true;
-    } else if (a == "--help" || a == "-h") {
-      usage();
-      return 0;
-    } else {
-      fail("unknown argument " + a + " (see --help)");
-    }
+  const peer::PeerArgs args = peer::parse_peer_args(argc, argv, [&](peer::Flags& f) {
+    if (f.is("--layouts")) layouts = peer::names_from(f.value(), "--layouts", kLayouts);
+    else if (f.is("--builds")) builds = peer::names_from(f.value(), "--builds", kBuilds);
+    else return false;
+    return true;
+  });
+  if (args.help) {
+    usage();
+    return 0;
   }
+  const std::string &mesh_path = args.mesh_path, &hits_dir = args.hits_dir;
+  const auto& ray_paths = args.ray_paths;
+  const std::vector<int>& thread_counts = args.thread_counts;
+  const int repeat = args.repeat;
+  const bool version = args.version;
   const bool avx2 = cpu_has_avx2_fma();
   char tinybvh_version[32];
   std::snprintf(tinybvh_version, sizeof tinybvh_version, "%d.%d.%d", TINY_BVH_VERSION_MAJOR,

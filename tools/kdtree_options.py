@@ -18,20 +18,11 @@ import time
 from pathlib import Path
 
 import hitscan
+from hitscan.bench import _median_seconds as median_seconds
 from hitscan.render.camera import resolve_viewpoint
 from hitscan.render.rays import make_rays
 
 KINDS = ("primary", "shadow", "diffuse")
-
-
-def median_seconds(fn, repeat: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def measure(scene_path: Path, options: dict, repeat: int, size) -> dict:
