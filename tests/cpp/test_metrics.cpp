@@ -28,6 +28,7 @@
 #include "metrics/tree_quality.hpp"
 #include "parallel/thread_pool.hpp"
 #include "scenes.hpp"
+#include "hand_tree.hpp"
 
 namespace hitscan::test {
 namespace {
@@ -40,13 +41,8 @@ namespace {
                                        << " (relative error " << err / std::abs(want) << ")";
 }
 
-// A hand tree: a leaf lists its prim ids, an inner node has two children.
-struct Shape {
-  std::vector<std::uint32_t> prims;
-  std::vector<Shape> kids;
-};
-Shape L(std::vector<std::uint32_t> prims) { return {std::move(prims), {}}; }
-Shape N(Shape a, Shape b) { return {{}, {std::move(a), std::move(b)}}; }
+Shape L(std::vector<std::uint32_t> prims) { return leaf(std::move(prims)); }
+Shape N(Shape a, Shape b) { return inner(std::move(a), std::move(b)); }
 
 Aabb box_of(const Triangle& t) {
   Aabb b;
@@ -60,7 +56,8 @@ struct HandTree {
   std::vector<Triangle> tris;  // by prim id
   Bvh2 bvh;
 
-  HandTree(std::vector<Triangle> t, const Shape& shape) : tris(std::move(t)) { add(shape); }
+  HandTree(std::vector<Triangle> t, const Shape& shape)
+      : tris(std::move(t)), bvh(hand_tree(shape, boxes())) {}
 
   std::vector<Triangle> leaf_tris() const {
     std::vector<Triangle> out;
@@ -75,27 +72,6 @@ struct HandTree {
   double epo(SahCosts costs, unsigned threads = 1) const {
     const std::vector<Triangle> lt = leaf_tris();
     return end_point_overlap(bvh, lt, costs, ThreadPool::global(), threads);
-  }
-
- private:
-  Aabb add(const Shape& s) {
-    const std::uint32_t at = static_cast<std::uint32_t>(bvh.nodes.size());
-    bvh.nodes.emplace_back();
-    Aabb box;
-    if (s.kids.empty()) {
-      bvh.nodes[at].index = static_cast<std::uint32_t>(bvh.prim_ids.size());
-      bvh.nodes[at].count = static_cast<std::uint16_t>(s.prims.size());
-      for (std::uint32_t id : s.prims) {
-        bvh.prim_ids.push_back(id);
-        box.extend(box_of(tris[id]));
-      }
-    } else {
-      box.extend(add(s.kids[0]));
-      bvh.nodes[at].index = static_cast<std::uint32_t>(bvh.nodes.size());
-      box.extend(add(s.kids[1]));
-    }
-    bvh.nodes[at].box = box;
-    return box;
   }
 };
 

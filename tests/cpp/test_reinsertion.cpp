@@ -23,6 +23,7 @@
 #include "parallel/thread_pool.hpp"
 #include "same_tree.hpp"
 #include "scenes.hpp"
+#include "hand_tree.hpp"
 
 namespace hitscan::test {
 namespace {
@@ -95,38 +96,6 @@ std::vector<std::vector<std::uint32_t>> leaf_contents(const Bvh2& bvh) {
   return leaves;
 }
 
-// A hand-made tree over given prim boxes: a leaf lists its prims, an inner node has two kids.
-struct Shape {
-  std::vector<std::uint32_t> prims;
-  std::vector<Shape> kids;
-};
-Shape leaf(std::vector<std::uint32_t> prims) { return {std::move(prims), {}}; }
-Shape inner(Shape a, Shape b) { return {{}, {std::move(a), std::move(b)}}; }
-
-Aabb add_shape(Bvh2& bvh, const Shape& s, const std::vector<Aabb>& boxes) {
-  const auto at = static_cast<std::uint32_t>(bvh.nodes.size());
-  bvh.nodes.emplace_back();
-  Aabb box;
-  if (s.kids.empty()) {
-    bvh.nodes[at].index = static_cast<std::uint32_t>(bvh.prim_ids.size());
-    bvh.nodes[at].count = static_cast<std::uint16_t>(s.prims.size());
-    for (std::uint32_t id : s.prims) {
-      bvh.prim_ids.push_back(id);
-      box.extend(boxes[id]);
-    }
-  } else {
-    box.extend(add_shape(bvh, s.kids[0], boxes));
-    bvh.nodes[at].index = static_cast<std::uint32_t>(bvh.nodes.size());
-    box.extend(add_shape(bvh, s.kids[1], boxes));
-  }
-  bvh.nodes[at].box = box;
-  return box;
-}
-Bvh2 hand_tree(const Shape& s, const std::vector<Aabb>& boxes) {
-  Bvh2 bvh;
-  add_shape(bvh, s, boxes);
-  return bvh;
-}
 
 // One leaf per prim of `order`, each hanging off a spine: depth order.size().
 Shape caterpillar(const std::vector<std::uint32_t>& order, std::size_t from = 0) {
