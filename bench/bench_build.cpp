@@ -70,7 +70,11 @@ Args parse(int argc, char** argv) {
       a.threads.clear();
       for (long t : f.integers(0)) a.threads.push_back(unsigned(t));
     } else if (f.is("--structure")) a.structure = f.value();
-    else if (f.is("--preset")) a.preset = driver::names_from(f.value(), "--preset", {"fast", "balanced", "best"})[0];
+    else if (f.is("--preset")) {
+      a.preset = f.value();
+      if (a.preset != "fast" && a.preset != "balanced" && a.preset != "best")
+        driver::fail("--preset " + a.preset + "; expected fast, balanced or best");
+    }
     else if (f.is("--trace")) a.trace = std::size_t(f.integer(0, LONG_MAX));
     else if (f.is("--optimize-iterations")) a.optimize_iterations = f.integer(0, LONG_MAX);
     else if (f.is("--json")) a.json = true;

@@ -182,21 +182,12 @@ int main(int argc, char** argv) {
   peer::program = "hitscan_embree3_peer";
   std::string quality_name = "medium";
   std::vector<std::string> modes{"single", "packet16"};
-  const peer::PeerArgs args = peer::parse_peer_args(argc, argv, [&](peer::Flags& f) {
+  const peer::PeerArgs args = peer::parse_peer_args(argc, argv, usage, [&](peer::Flags& f) {
     if (f.is("--modes")) modes = peer::names_from(f.value(), "--modes", {"single", "packet16"});
     else if (f.is("--quality")) quality_name = f.value();
     else return false;
     return true;
   });
-  if (args.help) {
-    usage();
-    return 0;
-  }
-  const std::string &mesh_path = args.mesh_path, &hits_dir = args.hits_dir;
-  const auto& ray_paths = args.ray_paths;
-  const std::vector<int>& thread_counts = args.thread_counts;
-  const int repeat = args.repeat;
-  const bool version = args.version;
   const std::map<std::string, RTCBuildQuality> qualities{{"low", RTC_BUILD_QUALITY_LOW},
                                                          {"medium", RTC_BUILD_QUALITY_MEDIUM},
                                                          {"high", RTC_BUILD_QUALITY_HIGH}};
@@ -213,22 +204,21 @@ int main(int argc, char** argv) {
       ", \"tasking_system\": " +
       json_string(tasking_name(rtcGetDeviceProperty(probe, RTC_DEVICE_PROPERTY_TASKING_SYSTEM)));
   rtcReleaseDevice(probe);
-  if (version) {
+  if (args.version) {
     std::printf("{\"peer\": \"embree3\", %s}\n", about.c_str());
     return 0;
   }
-  if (mesh_path.empty() || ray_paths.empty()) fail("--mesh and --rays are required (see --help)");
 
-  const MeshData mesh = peer::read_mesh(mesh_path);
+  const MeshData mesh = peer::read_mesh(args.mesh_path);
   std::vector<RaySet> sets;
-  for (const auto& [name, path] : ray_paths) sets.push_back(peer::read_rays(name, path));
+  for (const auto& [name, path] : args.ray_paths) sets.push_back(peer::read_rays(name, path));
   std::vector<Answers> answers;
   for (const auto& s : sets) answers.emplace_back(s);
 
   // results[set][mode][threads] = median seconds
   std::map<std::string, std::map<std::string, std::map<int, double>>> results;
   std::map<int, double> build_seconds;
-  for (int threads : thread_counts) {
+  for (int threads : args.thread_counts) {
     const std::string config = "threads=" + std::to_string(threads);
     RTCDevice device = rtcNewDevice(config.c_str());
     if (!device) fail("rtcNewDevice(" + config + ") failed");
@@ -236,7 +226,7 @@ int main(int argc, char** argv) {
     rtcReleaseScene(build_scene(device, mesh, quality));  // warm-up: TBB threads, allocator
     std::vector<double> builds;
     RTCScene scene = nullptr;
-    for (int r = 0; r < repeat; ++r) {
+    for (int r = 0; r < args.repeat; ++r) {
       if (scene) rtcReleaseScene(scene);
       builds.push_back(peer::seconds([&] { scene = build_scene(device, mesh, quality); }));
     }
@@ -252,9 +242,10 @@ int main(int argc, char** argv) {
               trace_packet16(scene, s, answers[k], b, e);
           });
         };
-        results[s.name][mode][threads] = peer::median_seconds(repeat, run);
-        if (!hits_dir.empty() && threads == thread_counts.back())
-          peer::write_answers(hits_dir + "/" + s.name + "." + mode + ".hits", s, answers[k]);
+        results[s.name][mode][threads] = peer::median_seconds(args.repeat, run);
+        if (!args.hits_dir.empty() && threads == args.thread_counts.back())
+          peer::write_answers(args.hits_dir + "/" + s.name + "." + mode + ".hits", s,
+                              answers[k]);
       }
     }
     rtcReleaseScene(scene);
@@ -264,9 +255,9 @@ int main(int argc, char** argv) {
   std::string out =
       "{\"peer\": \"embree3\", " + about + ", \"build_quality\": " + json_string(quality_name) +
       ", \"scene_flags\": \"none (robust off)\", \"chunk_rays\": " + std::to_string(kChunk) +
-      ", \"repeat\": " + std::to_string(repeat) +
+      ", \"repeat\": " + std::to_string(args.repeat) +
       ", \"triangles\": " + std::to_string(mesh.face_count) +
-      ", \"threads\": " + peer::json_int_list(thread_counts) +
+      ", \"threads\": " + peer::json_int_list(args.thread_counts) +
       ", \"build_seconds\": " + peer::json_per_thread(build_seconds) + ", \"rays\": {";
   for (std::size_t k = 0; k < sets.size(); ++k) {
     const RaySet& s = sets[k];

@@ -231,13 +231,14 @@ struct PeerArgs {
   std::vector<std::pair<std::string, std::string>> ray_paths;
   std::vector<int> thread_counts{1};
   int repeat = 5;
-  bool version = false, help = false;
+  bool version = false;
 };
 
-// Reads the command line into a; a driver's own flags go to own(f), which returns false for a
-// flag it does not know either.
+// Reads the command line; a driver's own flags go to own(f), which returns false for a flag it
+// does not know either. --help prints usage() and exits; --mesh and --rays are required
+// unless --version is given.
 template <class Own>
-PeerArgs parse_peer_args(int argc, char** argv, Own&& own) {
+PeerArgs parse_peer_args(int argc, char** argv, void (*usage)(), Own&& own) {
   PeerArgs a;
   for (Flags f(argc, argv); f.next();) {
     if (f.is("--mesh")) a.mesh_path = f.value();
@@ -248,9 +249,11 @@ PeerArgs parse_peer_args(int argc, char** argv, Own&& own) {
     } else if (f.is("--repeat")) a.repeat = int(f.integer(1));
     else if (f.is("--hits")) a.hits_dir = f.value();
     else if (f.is("--version")) a.version = true;
-    else if (f.is("--help") || f.is("-h")) a.help = true;
+    else if (f.is("--help") || f.is("-h")) usage(), std::exit(0);
     else if (!own(f)) fail("unknown argument " + f.arg() + " (see --help)");
   }
+  if (!a.version && (a.mesh_path.empty() || a.ray_paths.empty()))
+    fail("--mesh and --rays are required (see --help)");
   return a;
 }
 

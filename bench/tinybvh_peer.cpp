@@ -172,38 +172,28 @@ void usage() {
 int main(int argc, char** argv) {
   peer::program = "hitscan_tinybvh_peer";
   std::vector<std::string> layouts = kLayouts, builds = kBuilds;
-  const peer::PeerArgs args = peer::parse_peer_args(argc, argv, [&](peer::Flags& f) {
+  const peer::PeerArgs args = peer::parse_peer_args(argc, argv, usage, [&](peer::Flags& f) {
     if (f.is("--layouts")) layouts = peer::names_from(f.value(), "--layouts", kLayouts);
     else if (f.is("--builds")) builds = peer::names_from(f.value(), "--builds", kBuilds);
     else return false;
     return true;
   });
-  if (args.help) {
-    usage();
-    return 0;
-  }
-  const std::string &mesh_path = args.mesh_path, &hits_dir = args.hits_dir;
-  const auto& ray_paths = args.ray_paths;
-  const std::vector<int>& thread_counts = args.thread_counts;
-  const int repeat = args.repeat;
-  const bool version = args.version;
   const bool avx2 = cpu_has_avx2_fma();
   char tinybvh_version[32];
   std::snprintf(tinybvh_version, sizeof tinybvh_version, "%d.%d.%d", TINY_BVH_VERSION_MAJOR,
                 TINY_BVH_VERSION_MINOR, TINY_BVH_VERSION_SUB);
   const std::string about = "\"tinybvh_version\": " + json_string(tinybvh_version) +
                             ", \"cpu_avx2_fma\": " + (avx2 ? "true" : "false");
-  if (version) {
+  if (args.version) {
     std::printf("{\"peer\": \"tinybvh\", %s}\n", about.c_str());
     return 0;
   }
-  if (mesh_path.empty() || ray_paths.empty()) fail("--mesh and --rays are required (see --help)");
   // Without AVX2 and FMA, BVH8_CPU compiles but aborts when traced.
   if (!avx2 && std::find(layouts.begin(), layouts.end(), "bvh8_cpu") != layouts.end())
     fail("--layouts bvh8_cpu needs a CPU with AVX2 and FMA; this one lacks them");
 
-  const peer::MeshData mesh = peer::read_mesh(mesh_path);
-  if (mesh.face_count == 0) fail(mesh_path + ": no triangles; tinybvh needs at least one");
+  const peer::MeshData mesh = peer::read_mesh(args.mesh_path);
+  if (mesh.face_count == 0) fail(args.mesh_path + ": no triangles; tinybvh needs at least one");
   std::vector<tinybvh::bvhvec4> soup(3 * mesh.face_count);
   for (std::size_t i = 0; i < soup.size(); ++i) {
     const float* v = &mesh.vertices[3 * static_cast<std::size_t>(mesh.faces[i])];
@@ -211,7 +201,7 @@ int main(int argc, char** argv) {
   }
   std::vector<RaySet> sets;
   std::vector<PreparedRays> prepared;
-  for (const auto& [name, path] : ray_paths) {
+  for (const auto& [name, path] : args.ray_paths) {
     sets.push_back(peer::read_rays(name, path));
     prepared.push_back(prepare(sets.back()));
   }
@@ -222,10 +212,12 @@ int main(int argc, char** argv) {
       const std::string mode = layout + "." + build;
       const bool hq = build == "hq";
       const Timings t = layout == "bvh4_cpu"
-                            ? measure<tinybvh::BVH4_CPU>(soup, hq, sets, prepared, thread_counts,
-                                                         repeat, hits_dir, mode)
-                            : measure<tinybvh::BVH8_CPU>(soup, hq, sets, prepared, thread_counts,
-                                                         repeat, hits_dir, mode);
+                            ? measure<tinybvh::BVH4_CPU>(soup, hq, sets, prepared,
+                                                         args.thread_counts, args.repeat,
+                                                         args.hits_dir, mode)
+                            : measure<tinybvh::BVH8_CPU>(soup, hq, sets, prepared,
+                                                         args.thread_counts, args.repeat,
+                                                         args.hits_dir, mode);
       modes_json += (modes_json.empty() ? "" : ", ") + json_string(mode) +
                     ": {\"layout\": " + json_string(layout) +
                     ", \"build\": " + json_string(hq ? "BuildHQ" : "Build") +
@@ -242,9 +234,9 @@ int main(int argc, char** argv) {
                     ", \"input\": \"triangle soup (3 vertices per triangle)\""
                     ", \"build_threads\": \"tinybvh's own, above about 50k triangles\""
                     ", \"chunk_rays\": " +
-                    std::to_string(peer::kChunk) + ", \"repeat\": " + std::to_string(repeat) +
+                    std::to_string(peer::kChunk) + ", \"repeat\": " + std::to_string(args.repeat) +
                     ", \"triangles\": " + std::to_string(mesh.face_count) +
-                    ", \"threads\": " + peer::json_int_list(thread_counts) + ", \"rays\": {";
+                    ", \"threads\": " + peer::json_int_list(args.thread_counts) + ", \"rays\": {";
   for (std::size_t k = 0; k < sets.size(); ++k)
     out += (k ? ", " : "") + json_string(sets[k].name) +
            ": {\"rays\": " + std::to_string(sets[k].n) +

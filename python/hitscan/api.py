@@ -405,20 +405,21 @@ class BuildOption:
     name: str
     check: str   # count, positive, cost, positive_cost, name or switch
     help: str
-    default: Any  # BuildOptions' default; the presets may pick another
+    default: Any  # BuildOptions' default, which is the balanced preset's
 
     @property
     def python_type(self) -> type:
-        return {"count": int, "positive": int, "cost": float, "positive_cost": float,
-                "name": str, "switch": bool}[self.check]
+        return _CHECKS[self.check][0]
 
 
 #: build()'s keywords past structure, preset and threads, in the order of the description.
 BUILD_OPTIONS: dict[str, BuildOption] = {
     f[0]: BuildOption(*f) for f in _core.build_option_fields()}
 
-_CHECKS = {"count": _uint_option, "positive": _uint_option, "cost": _float_option,
-           "positive_cost": _float_option, "name": _str_option, "switch": _bool_option}
+#: check -> (Python type, the function that checks a value of it)
+_CHECKS = {"count": (int, _uint_option), "positive": (int, _uint_option),
+           "cost": (float, _float_option), "positive_cost": (float, _float_option),
+           "name": (str, _str_option), "switch": (bool, _bool_option)}
 
 
 def build(mesh: Any, faces: Any = None, *, structure: str | None = None,
@@ -442,7 +443,7 @@ def build(mesh: Any, faces: Any = None, *, structure: str | None = None,
         chosen["structure"] = structure
     for name, value in options.items():
         if value is not None:  # None: the preset's value
-            chosen[name] = _CHECKS[BUILD_OPTIONS[name].check](where, name, value)
+            chosen[name] = _CHECKS[BUILD_OPTIONS[name].check][1](where, name, value)
     chosen["threads"] = _threads(where, threads)
     return Scene(m, chosen, build_progress(where, progress))
 
@@ -468,9 +469,8 @@ def _describe_build() -> None:
         "and with 1 at its end; what it raises stops the build and is re-raised. Collapsing to "
         "a wide tree reports nothing.",
     ]
-    balanced = presets()["balanced"]
     for o in BUILD_OPTIONS.values():
-        lines.append(f"{o.name}: {o.help} (default {balanced.get(o.name, o.default)!r}).")
+        lines.append(f"{o.name}: {o.help} (default {o.default!r}).")
     wrapped = []
     for line in lines:
         wrapped += textwrap.wrap(line, 92, subsequent_indent="    ") or [""]

@@ -133,11 +133,9 @@ def _add_build_options(p) -> None:
     kinds = {"count": (_count, "N"), "positive": (_positive, "N"), "cost": (_cost, "X"),
              "positive_cost": (_positive_cost, "X"), "name": (str, "NAME"),
              "switch": (_on_off, "on|off")}
-    balanced = presets()["balanced"]
     for o in BUILD_OPTIONS.values():
         kind, metavar = kinds[o.check]
-        default = balanced.get(o.name, o.default)
-        shown = ("on" if default else "off") if o.check == "switch" else default
+        shown = ("on" if o.default else "off") if o.check == "switch" else o.default
         g.add_argument("--" + o.name.replace("_", "-"), type=kind, default=None,
                        metavar=metavar, dest=o.name,
                        help=f"{o.help} (default: {shown})".replace("%", "%%"))

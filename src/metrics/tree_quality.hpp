@@ -1,6 +1,6 @@
-// Quality measures of a built BVH2: the SAH cost (sah_cost, from builders/cost_model.hpp) (MacDonald and Booth 1990, in the form of
-// Aila, Karras and Laine 2013), EPO (end-point overlap, Aila, Karras and Laine 2013), and the
-// shape figures (depth, leaf sizes).
+// Quality measures of a built BVH2 beside the SAH cost (builders/cost_model.hpp: MacDonald and
+// Booth 1990, in the form of Aila, Karras and Laine 2013): EPO (end-point overlap, Aila, Karras
+// and Laine 2013) and the shape figures (depth, leaf sizes).
 #pragma once
 
 #include <cstddef>

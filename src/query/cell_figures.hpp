@@ -36,9 +36,10 @@ void fill_cell_stats(const Aabb& root_cell, Expand expand, AccelStats& s) {
     const double share = root_area > 0 ? double(v.cell.half_area()) / root_area : 0.0;
     node_area += share;
     depth = std::max(depth, v.depth);
-    const long count = expand(v.node, v.cell, [&, d = v.depth + 1](std::uint32_t c, const Aabb& cell) {
+    const auto visit = [&, d = v.depth + 1](std::uint32_t c, const Aabb& cell) {
       stack.push_back({c, cell, d});
-    });
+    };
+    const long count = expand(v.node, v.cell, visit);
     if (count < 0) {
       inner_area += share;
       continue;

@@ -208,8 +208,9 @@ class DacrtTracer {
   /// SAH: the probability that a ray of the cell reaches each half (area ratio, or the sampled
   /// fraction) times the triangles there, plus a box test per half. One axis rather than
   /// three: the split pass costs a third and the splits lose little (measured:
-  /// docs/results/README.md, DACRT, "One split axis"). Triangle counts are binned from their boxes' ends; the exact
-  /// assignment is made later, by the same rule, when the halves are visited.
+  /// docs/results/README.md, DACRT, "One split axis"). Triangle counts are binned from their
+  /// boxes' ends; the exact assignment is made later, by the same rule, when the halves are
+  /// visited.
   Split choose_split(const Aabb& box, std::uint32_t r0, std::uint32_t r1, std::uint32_t t0,
                      std::uint32_t t1) {
     constexpr int max_candidates = 32;

@@ -37,7 +37,7 @@ struct RayCounters {
 /// ray's origin (see box_slack). 2^-16 is some 256 float spacings: far beyond a triangle's
 /// rounding in t, even for rays grazing it (no tree differed from naive on rays down to 1e-6
 /// degrees off a triangle's plane). The reach costs work: boxes just behind the origin and
-/// just beyond the closest hit are entered: about 1% more instructions at most (callgrind
+/// just beyond the closest hit are entered: a small share of the instructions (callgrind
 /// against no slack: docs/results/README.md, issue 18, "Box slack").
 inline constexpr float box_slack_share = 0x1p-16f;
 

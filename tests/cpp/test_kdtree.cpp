@@ -483,10 +483,12 @@ TEST(KdTree, HonoursTheBuildOptions) {
   for (std::size_t i = tree.nodes.size(); i-- > 0;) {  // children come after their parent
     const KdNode& n = tree.nodes[i];
     if (n.is_leaf()) {
-      below[i].assign(tree.prim_ids.begin() + n.first(), tree.prim_ids.begin() + n.first() + n.count());
+      const auto first = tree.prim_ids.begin() + n.first();
+      below[i].assign(first, first + n.count());
     } else {
+      const std::vector<std::uint32_t>& right = below[n.left_child() + 1];
       below[i] = below[n.left_child()];
-      below[i].insert(below[i].end(), below[n.left_child() + 1].begin(), below[n.left_child() + 1].end());
+      below[i].insert(below[i].end(), right.begin(), right.end());
     }
     std::sort(below[i].begin(), below[i].end());
     below[i].erase(std::unique(below[i].begin(), below[i].end()), below[i].end());

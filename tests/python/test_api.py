@@ -291,6 +291,7 @@ def test_build_options_described_once():
         assert params[name].kind is inspect.Parameter.KEYWORD_ONLY and name + ":" in doc
         assert hasattr(flags, name), name
         assert set(hitscan.presets()["fast"]) == {"structure", *BUILD_OPTIONS}
+        assert o.default == hitscan.presets()["balanced"][name]  # what the docs show
     assert STATS_OPTIONS == ("preset", *BUILD_OPTIONS)
     # each kind of value is checked by its description
     with pytest.raises(hitscan.HitscanError, match="gpu_sort_rays = 1; expected True or False"):
