@@ -32,6 +32,7 @@ add_library(hitscan STATIC
   query/wide_structure.cpp
   query/registry.cpp
   query/accel.cpp
+  query/all_hits.cpp
   query/memory_check.cpp
   layouts/gpu_bvh2.cpp
   query/cuda_structure.cpp

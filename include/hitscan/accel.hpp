@@ -50,6 +50,15 @@ struct NodeBox {
   std::uint32_t primitives = 0;  // triangle references under a leaf; 0 for inner nodes
 };
 
+/// Every hit of each ray of a batch (Accel::intersect_all), in CSR form: ray i's hits are
+/// entries offsets[i] .. offsets[i + 1] - 1 of t, prim, u and v, sorted by t, then prim.
+/// A triangle counts once per ray, even where a structure stores it in several leaves.
+struct HitList {
+  std::vector<std::uint64_t> offsets;  // rays + 1 entries, offsets[0] = 0
+  std::vector<float> t, u, v;
+  std::vector<std::int32_t> prim;
+};
+
 class Structure;  // implementation detail (src/query/structure.hpp)
 
 class Accel {
@@ -73,6 +82,16 @@ class Accel {
   /// open segment.
   void visible(const float* p, const float* q, std::size_t count, float eps, std::uint8_t* out,
                const QueryOptions& options = {}) const;
+
+  /// Every hit in (tmin, tmax) of every ray, one traversal per ray (see HitList, AllHitsOptions).
+  /// Tree structures and naive answer it; others (dacrt, cuda.bvh2) throw hitscan::Error
+  /// (ErrorCode::unsupported) naming the structure.
+  HitList intersect_all(const RayBatchView& rays, const AllHitsOptions& all = {},
+                        const QueryOptions& options = {}) const;
+  /// out[i] = the number of crossings of ray i in (tmin, tmax), as intersect_all() would list
+  /// them, without keeping them.
+  void count_hits(const RayBatchView& rays, std::uint32_t* out, Dedup dedup = Dedup::shared,
+                  const QueryOptions& options = {}) const;
 
   /// intersect() and occluded() that also count the work done per ray. A separate kernel
   /// instance: the uncounted queries pay nothing for it.

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <atomic>
+#include <cstddef>
 #include <cstdint>
 #include <functional>
 #include <string>
@@ -120,6 +121,18 @@ struct QueryOptions {
   unsigned threads = 0;
   /// Optional: lets another thread or a signal stop the query (see Interrupt). Not owned.
   Interrupt* interrupt = nullptr;
+};
+
+/// How intersect_all() and count_hits() count a ray through an edge or vertex that several
+/// triangles share (same positions, whatever the indices): `shared` reports that crossing once,
+/// by the triangle of smallest (t, prim); `none` reports every triangle the watertight test
+/// hits there.
+enum class Dedup { none, shared };
+
+struct AllHitsOptions {
+  /// Per ray, the nearest crossings only (after Dedup), in (t, prim) order; 0 = all of them.
+  std::size_t max_hits = 0;
+  Dedup dedup = Dedup::shared;
 };
 
 }  // namespace hitscan

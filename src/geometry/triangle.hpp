@@ -71,10 +71,17 @@ struct TriangleHit {
   float t, u, v;
 };
 
-/// True when the ray hits the triangle at tmin < t < tmax; then fills hit. KZ must be r.kz.
+/// The triangle seen from the sheared ray: the depths of its vertices along the dominant axis
+/// and the three edge functions (the unnormalised weights of p0, p1, p2), recomputed in double
+/// when one is exactly zero in float. A weight that stays exactly zero puts the crossing on
+/// the edge opposite that vertex (query/all_hits.cpp reads them so).
+struct ShearedTriangle {
+  float az, bz, cz;
+  float u, v, w;
+};
+
 template <int KZ>
-HITSCAN_INLINE bool intersect_triangle(const WatertightRay& r, const Triangle& tri, float tmin,
-                                       float tmax, TriangleHit& hit) {
+HITSCAN_INLINE ShearedTriangle shear_triangle(const WatertightRay& r, const Triangle& tri) {
   constexpr int KX = (KZ + 1) % 3, KY = (KZ + 2) % 3;
   const Vec3f a = tri.p0 - r.org, b = tri.p1 - r.org, c = tri.p2 - r.org;
   const float az = a[KZ], bz = b[KZ], cz = c[KZ];
@@ -91,6 +98,14 @@ HITSCAN_INLINE bool intersect_triangle(const WatertightRay& r, const Triangle& t
     v = static_cast<float>(double(ax) * double(cy) - double(ay) * double(cx));
     w = static_cast<float>(double(bx) * double(ay) - double(by) * double(ax));
   }
+  return {az, bz, cz, u, v, w};
+}
+
+/// True when the ray hits the triangle at tmin < t < tmax; then fills hit. KZ must be r.kz.
+template <int KZ>
+HITSCAN_INLINE bool intersect_triangle(const WatertightRay& r, const Triangle& tri, float tmin,
+                                       float tmax, TriangleHit& hit) {
+  const auto [az, bz, cz, u, v, w] = shear_triangle<KZ>(r, tri);
   if ((u < 0.0f || v < 0.0f || w < 0.0f) && (u > 0.0f || v > 0.0f || w > 0.0f)) return false;
   const float det = u + v + w;
   if (det == 0.0f) return false;  // ray parallel to (or in) the triangle's plane

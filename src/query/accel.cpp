@@ -12,6 +12,7 @@
 
 #include "geometry/vec.hpp"
 #include "parallel/interrupt.hpp"
+#include "query/all_hits.hpp"
 #include "query/memory_check.hpp"
 #include "query/structure.hpp"
 #include "simd/cpu.hpp"
@@ -140,6 +141,70 @@ void Accel::occluded_counted(const RayBatchView& rays, std::uint8_t* out,
   run_batch(*impl_->structure, rays, "occluded()", options,
             [&](std::size_t begin, std::size_t end) {
     impl_->structure->occluded(rays, begin, end, out, &counters);
+  });
+}
+
+namespace {
+
+void require_all_hits(const Structure& structure, const std::string& name, const char* where) {
+  if (!structure.supports_all_hits())
+    throw Error(ErrorCode::unsupported,
+                std::string(where) + ": " + name +
+                    " has no all-hits traversal; build naive or a tree (bvh2.*, bvh4, bvh8, "
+                    "kdtree.sah, octree)");
+}
+
+// The hits of one chunk of rays, collected by one worker.
+struct ChunkHits {
+  std::size_t begin;
+  std::vector<HitRecord> records;
+};
+
+}  // namespace
+
+HitList Accel::intersect_all(const RayBatchView& rays, const AllHitsOptions& all,
+                             const QueryOptions& options) const {
+  const char* where = "intersect_all()";
+  require_all_hits(*impl_->structure, impl_->stats.structure, where);
+  // One traversal per ray: each chunk keeps its hits, and the counts per ray then give every
+  // chunk its place in the result.
+  std::vector<std::uint32_t> counts(rays.count);
+  std::vector<ChunkHits> chunks;
+  std::mutex mutex;
+  run_batch(*impl_->structure, rays, where, options, [&](std::size_t begin, std::size_t end) {
+    RayHitCollector sink(impl_->mesh, all, counts.data(), true);
+    impl_->structure->intersect_all(rays, begin, end, sink);
+    const std::lock_guard<std::mutex> lock(mutex);
+    chunks.push_back({begin, std::move(sink.records())});
+  });
+  HitList list;
+  list.offsets.resize(rays.count + 1);
+  for (std::size_t i = 0; i < rays.count; ++i) list.offsets[i + 1] = list.offsets[i] + counts[i];
+  const std::size_t total = list.offsets.back();
+  list.t.resize(total), list.u.resize(total), list.v.resize(total), list.prim.resize(total);
+  ThreadPool::global().parallel_for(chunks.size(), 1, options.threads,
+                                    [&](std::size_t first, std::size_t last) {
+    for (std::size_t c = first; c < last; ++c) {
+      const std::size_t at = list.offsets[chunks[c].begin];
+      const std::vector<HitRecord>& records = chunks[c].records;
+      for (std::size_t k = 0; k < records.size(); ++k) {
+        list.t[at + k] = records[k].t;
+        list.u[at + k] = records[k].u;
+        list.v[at + k] = records[k].v;
+        list.prim[at + k] = static_cast<std::int32_t>(records[k].prim);
+      }
+    }
+  });
+  return list;
+}
+
+void Accel::count_hits(const RayBatchView& rays, std::uint32_t* out, Dedup dedup,
+                       const QueryOptions& options) const {
+  const char* where = "count_hits()";
+  require_all_hits(*impl_->structure, impl_->stats.structure, where);
+  run_batch(*impl_->structure, rays, where, options, [&](std::size_t begin, std::size_t end) {
+    RayHitCollector sink(impl_->mesh, {0, dedup}, out, false);
+    impl_->structure->intersect_all(rays, begin, end, sink);
   });
 }
 

@@ -26,6 +26,11 @@ class Structure {
   /// Any hit for rays [begin, end): out[i] = 1 when blocked.
   virtual void occluded(const RayBatchView& rays, std::size_t begin, std::size_t end,
                         std::uint8_t* out, const CounterBatchView* counters) const = 0;
+  /// Whether intersect_all() is implemented (the trees and naive; not dacrt or cuda.bvh2).
+  virtual bool supports_all_hits() const { return false; }
+  /// Every hit of rays [begin, end) (the AllHits policy), handed to sink ray by ray.
+  virtual void intersect_all(const RayBatchView& /*rays*/, std::size_t /*begin*/,
+                             std::size_t /*end*/, HitSink& /*sink*/) const {}
   /// Rays per work item of a batch of `count` rays. Small items balance the load of
   /// ray-by-ray kernels; batch algorithms (dacrt) amortise work over the rays of an item and
   /// want large ones. It must not depend on the thread count: for a batch algorithm the
@@ -78,6 +83,13 @@ class RayByRayStructure : public PolicyStructure<RayByRayStructure<Derived>> {
     const auto& self = static_cast<const Derived&>(*this);
     trace_batch<Policy, Counters>(rays, begin, end, hits, out, counters,
                                   [&](RayQuery& q, Counters& c) { self.template trace<Policy>(q, c); });
+  }
+  bool supports_all_hits() const override { return true; }
+  void intersect_all(const RayBatchView& rays, std::size_t begin, std::size_t end,
+                     HitSink& sink) const override {
+    const auto& self = static_cast<const Derived&>(*this);
+    trace_all_batch(rays, begin, end, sink,
+                    [&](RayQuery& q, NoCounters& c) { self.template trace<AllHits>(q, c); });
   }
 };
 

@@ -36,6 +36,11 @@ class WideStructure final : public Structure {
     (packets_ ? kernels_->occluded_packets : kernels_->occluded)(bvh_, rays, begin, end, out,
                                                                  counters);
   }
+  bool supports_all_hits() const override { return true; }
+  void intersect_all(const RayBatchView& rays, std::size_t begin, std::size_t end,
+                     HitSink& sink) const override {
+    kernels_->intersect_all(bvh_, rays, begin, end, sink);
+  }
   void fill_stats(AccelStats& s) const override {
     const WideQuality q = wide_quality(bvh_, costs_);
     s.kernel = isa_name(isa_);

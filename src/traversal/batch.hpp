@@ -54,4 +54,19 @@ HITSCAN_INLINE void trace_batch(const RayBatchView& rays, std::size_t begin, std
   }
 }
 
+/// Runs trace(RayQuery&, NoCounters&) with the AllHits policy on rays [begin, end), every hit
+/// going to sink.
+template <typename Trace>
+void trace_all_batch(const RayBatchView& rays, std::size_t begin, std::size_t end, HitSink& sink,
+                     Trace&& trace) {
+  for (std::size_t i = begin; i < end; ++i) {
+    RayQuery q = ray_query(rays, i);
+    q.sink = &sink;
+    NoCounters c;
+    sink.begin_ray();
+    trace(q, c);
+    sink.end_ray(i, q);
+  }
+}
+
 }  // namespace hitscan

@@ -1,5 +1,6 @@
 // Hit policies shared by every kernel: a kernel is written once and templated on the policy.
-// ClosestHit keeps shrinking tmax to the nearest hit; AnyHit stops at the first hit found.
+// ClosestHit keeps shrinking tmax to the nearest hit; AnyHit stops at the first hit found;
+// AllHits hands every hit to the query's HitSink, which decides how far the ray still goes.
 #pragma once
 
 #include <algorithm>
@@ -14,9 +15,29 @@ namespace hitscan {
 
 struct ClosestHit {
   static constexpr bool stop_at_first_hit = false;
+  static constexpr bool collects_all = false;
 };
 struct AnyHit {
   static constexpr bool stop_at_first_hit = true;
+  static constexpr bool collects_all = false;
+};
+struct AllHits {
+  static constexpr bool stop_at_first_hit = false;
+  static constexpr bool collects_all = true;
+};
+
+struct RayQuery;
+/// Where AllHits queries put their hits (query/all_hits.hpp), ray by ray: begin_ray, the
+/// kernel's add() per hit, end_ray. add() may lower q.tmax: a ray asked for its k nearest
+/// crossings needs nothing beyond the k-th found so far.
+class HitSink {
+ public:
+  virtual void begin_ray() = 0;
+  virtual void add(RayQuery& q, const TriangleHit& hit, std::uint32_t prim) = 0;
+  virtual void end_ray(std::size_t ray, const RayQuery& q) = 0;
+
+ protected:
+  ~HitSink() = default;
 };
 
 /// Work counters, a template parameter of every kernel: NoCounters compiles to nothing, so the
@@ -67,11 +88,27 @@ struct RayQuery {
   float slack = 0.0f;
   TriangleHit hit{std::numeric_limits<float>::infinity(), 0.0f, 0.0f};
   std::uint32_t prim = std::numeric_limits<std::uint32_t>::max();
+  HitSink* sink = nullptr;  // AllHits queries only
 
   bool found() const { return prim != std::numeric_limits<std::uint32_t>::max(); }
   HITSCAN_INLINE float box_tmin() const { return tmin - slack; }
   HITSCAN_INLINE float box_tmax() const { return tmax + slack; }
 };
+
+/// Records a hit in (q.tmin, q.tmax) of triangle id; returns true when the policy says stop.
+/// The one place every kernel hands its hits to the policy.
+template <typename Policy>
+HITSCAN_INLINE bool record_hit(RayQuery& q, const TriangleHit& h, std::uint32_t id) {
+  if constexpr (Policy::collects_all) {
+    q.sink->add(q, h, id);
+    return false;
+  } else {
+    q.hit = h;
+    q.prim = id;
+    q.tmax = h.t;
+    return Policy::stop_at_first_hit;
+  }
+}
 
 /// Tests one triangle and records the hit; returns true when the policy says stop.
 template <typename Policy, int KZ, typename Counters>
@@ -80,10 +117,7 @@ HITSCAN_INLINE bool test_triangle(const WatertightRay& wr, const Triangle& tri, 
   counters.triangle();
   TriangleHit h;
   if (!intersect_triangle<KZ>(wr, tri, q.tmin, q.tmax, h)) return false;
-  q.hit = h;
-  q.prim = id;
-  q.tmax = h.t;
-  return Policy::stop_at_first_hit;
+  return record_hit<Policy>(q, h, id);
 }
 
 }  // namespace hitscan

@@ -9,6 +9,7 @@
 #include "hitscan/types.hpp"
 #include "layouts/bvhn.hpp"
 #include "simd/cpu.hpp"
+#include "traversal/hit_policy.hpp"
 
 namespace hitscan {
 
@@ -23,6 +24,9 @@ struct WideKernels {
   /// The same, tracing each coherent group of 16 consecutive rays as a packet.
   decltype(intersect) intersect_packets;
   decltype(occluded) occluded_packets;
+  /// Every hit of rays [begin, end), ray by ray (no packets), handed to sink.
+  void (*intersect_all)(const BvhN<N>& bvh, const RayBatchView& rays, std::size_t begin,
+                        std::size_t end, HitSink& sink);
 };
 
 /// The kernels of width N for isa; the caller checks cpu_supports(isa) first.

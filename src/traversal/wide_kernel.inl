@@ -103,10 +103,7 @@ HITSCAN_INLINE bool intersect_block(const Tri4& b, const WideTriangleRay& r,
   for (; hit; hit &= hit - 1) {
     const int lane = __builtin_ctz(hit);
     if (!(ts[lane] < q.tmax)) continue;
-    q.hit = {ts[lane], us[lane], vs[lane]};
-    q.prim = b.id[lane];
-    q.tmax = ts[lane];
-    if constexpr (Policy::stop_at_first_hit) return true;
+    if (record_hit<Policy>(q, {ts[lane], us[lane], vs[lane]}, b.id[lane])) return true;
   }
   return false;
 }

@@ -364,5 +364,14 @@ void occluded_wide_packets(const BvhN<N>& bvh, const RayBatchView& rays, std::si
 }
 
 template <int N>
+void intersect_all_wide(const BvhN<N>& bvh, const RayBatchView& rays, std::size_t begin,
+                        std::size_t end, HitSink& sink) {
+  trace_all_batch(rays, begin, end, sink, [&](RayQuery& q, NoCounters& c) {
+    if (!bvh.nodes.empty()) trace_wide<AllHits>(bvh, q, c);
+  });
+}
+
+template <int N>
 inline constexpr WideKernels<N> kernels{&intersect_wide<N>, &occluded_wide<N>,
-                                        &intersect_wide_packets<N>, &occluded_wide_packets<N>};
+                                        &intersect_wide_packets<N>, &occluded_wide_packets<N>,
+                                        &intersect_all_wide<N>};
