@@ -59,7 +59,31 @@ struct HitList {
   std::vector<std::int32_t> prim;
 };
 
+/// Where closest_points() writes: `count` entries each, point 3 floats per entry. For a query
+/// point with no triangle within max_distance: point NaN, prim invalid_prim, u = v = 0,
+/// distance +inf. Barycentrics as in HitBatchView.
+struct ClosestPointBatchView {
+  float* point = nullptr;
+  std::int32_t* prim = nullptr;
+  float* u = nullptr;
+  float* v = nullptr;
+  float* distance = nullptr;
+};
+
+/// The mesh's edges as the surface sees them: vertices at one position are one vertex, and
+/// degenerate triangles take no part. Signed distances and inside tests need closed().
+struct MeshTopology {
+  std::size_t boundary_edges = 0;      // edges of one triangle only
+  std::size_t non_manifold_edges = 0;  // edges of more than two triangles
+  std::size_t misoriented_edges = 0;   // edges both of whose triangles run them the same way
+  double volume = 0;                   // enclosed volume, negative when the faces point inwards
+  bool closed() const {
+    return boundary_edges == 0 && non_manifold_edges == 0 && misoriented_edges == 0;
+  }
+};
+
 class Structure;  // implementation detail (src/query/structure.hpp)
+class PointQueries;
 
 class Accel {
  public:
@@ -92,6 +116,21 @@ class Accel {
   /// them, without keeping them.
   void count_hits(const RayBatchView& rays, std::uint32_t* out, Dedup dedup = Dedup::shared,
                   const QueryOptions& options = {}) const;
+
+  /// The closest point of the surface to each of `count` points (rows of 3 floats), within
+  /// max_distance (+inf: any), of equally close triangles the lowest id; degenerate triangles
+  /// are never closest. Computed in double precision. The first point query builds a binary
+  /// BVH of its own (a binned SAH build), whatever the structure.
+  void closest_points(const float* points, std::size_t count, float max_distance,
+                      const ClosestPointBatchView& out, const QueryOptions& options = {}) const;
+  /// Distance from each point to the surface, negative inside, 0 on it: the side is that of
+  /// the angle-weighted pseudo-normal at the closest point (Baerentzen and Aanaes 2005), exact
+  /// for points near edges and vertices. Throws hitscan::Error (ErrorCode::open_mesh) unless
+  /// topology().closed(); faces pointing inwards (negative volume) are read as outwards.
+  void signed_distance(const float* points, std::size_t count, float* out,
+                       const QueryOptions& options = {}) const;
+  /// Edges and enclosed volume (computed on the first call, with the point queries' tree).
+  MeshTopology topology() const;
 
   /// intersect() and occluded() that also count the work done per ray. A separate kernel
   /// instance: the uncounted queries pay nothing for it.

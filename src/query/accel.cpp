@@ -14,6 +14,7 @@
 #include "parallel/interrupt.hpp"
 #include "query/all_hits.hpp"
 #include "query/memory_check.hpp"
+#include "query/point_queries.hpp"
 #include "query/structure.hpp"
 #include "simd/cpu.hpp"
 #include "query/validate_input.hpp"
@@ -29,6 +30,15 @@ struct Accel::Impl {
   // (GCC bug 66146; seen under ThreadSanitizer).
   std::mutex quality_mutex;
   bool quality_done = false;  // guarded by quality_mutex
+  // Built by the first point query.
+  std::mutex points_mutex;
+  std::unique_ptr<PointQueries> points;  // guarded by points_mutex until set
+
+  const PointQueries& point_queries() {
+    const std::lock_guard<std::mutex> lock(points_mutex);
+    if (!points) points = std::make_unique<PointQueries>(mesh, ThreadPool::global());
+    return *points;
+  }
 };
 
 Accel::Accel(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -261,6 +271,80 @@ void Accel::visible(const float* p, const float* q, std::size_t count, float eps
   occluded(rays, out, options);
   for (std::size_t i = 0; i < count; ++i) out[i] = out[i] ? 0 : 1;
 }
+
+namespace {
+
+// Every point finite before anything is written.
+void validate_points(const float* points, std::size_t count, const char* where) {
+  for (std::size_t i = 0; i < 3 * count; ++i)
+    if (!std::isfinite(points[i]))
+      throw Error(ErrorCode::non_finite, std::string(where) + ": points[" +
+                                             std::to_string(i / 3) + "] = " +
+                                             format_point(points + 3 * (i / 3)) +
+                                             "; expected finite coordinates");
+}
+
+Vec3d point_at(const float* points, std::size_t i) {
+  return {points[3 * i], points[3 * i + 1], points[3 * i + 2]};
+}
+
+}  // namespace
+
+void Accel::closest_points(const float* points, std::size_t count, float max_distance,
+                           const ClosestPointBatchView& out, const QueryOptions& options) const {
+  const char* where = "closest_points()";
+  if (!(max_distance >= 0.0f))
+    throw Error(ErrorCode::invalid_option, std::string(where) + ": max_distance = " +
+                                               format_number(max_distance) +
+                                               "; expected a number >= 0 (or +inf)");
+  validate_points(points, count, where);
+  const PointQueries& pq = impl_->point_queries();
+  const double reach2 = double(max_distance) * double(max_distance);
+  const InterruptCheck interrupt(options.interrupt, where);
+  ThreadPool::global().parallel_for(count, 256, options.threads, [&](std::size_t b, std::size_t e) {
+    if (interrupt.stopped()) return;
+    for (std::size_t i = b; i < e; ++i) {
+      const ClosestPoint c = pq.closest(point_at(points, i), reach2);
+      const float nan = std::numeric_limits<float>::quiet_NaN();
+      for (int k = 0; k < 3; ++k)
+        if (out.point) out.point[3 * i + k] = c.found() ? float((&c.on.point.x)[k]) : nan;
+      if (out.prim) out.prim[i] = c.found() ? std::int32_t(c.prim) : invalid_prim;
+      if (out.u) out.u[i] = c.found() ? float(c.on.u) : 0.0f;
+      if (out.v) out.v[i] = c.found() ? float(c.on.v) : 0.0f;
+      if (out.distance)
+        out.distance[i] = c.found() ? float(std::sqrt(c.on.distance2))
+                                    : std::numeric_limits<float>::infinity();
+    }
+  });
+  interrupt.check();
+}
+
+void Accel::signed_distance(const float* points, std::size_t count, float* out,
+                            const QueryOptions& options) const {
+  const char* where = "signed_distance()";
+  validate_points(points, count, where);
+  const PointQueries& pq = impl_->point_queries();
+  const MeshTopology& t = pq.topology();
+  if (!t.closed())
+    throw Error(ErrorCode::open_mesh,
+                std::string(where) + ": the mesh is not closed (" +
+                    std::to_string(t.boundary_edges) + " boundary, " +
+                    std::to_string(t.non_manifold_edges) + " non-manifold and " +
+                    std::to_string(t.misoriented_edges) +
+                    " misoriented edges); an inside needs a closed, consistently oriented mesh");
+  const InterruptCheck interrupt(options.interrupt, where);
+  ThreadPool::global().parallel_for(count, 256, options.threads, [&](std::size_t b, std::size_t e) {
+    if (interrupt.stopped()) return;
+    for (std::size_t i = b; i < e; ++i) {
+      const Vec3d p = point_at(points, i);
+      const ClosestPoint c = pq.closest(p, std::numeric_limits<double>::infinity());
+      out[i] = float(std::sqrt(c.on.distance2)) * float(pq.side(p, c));
+    }
+  });
+  interrupt.check();
+}
+
+MeshTopology Accel::topology() const { return impl_->point_queries().topology(); }
 
 std::vector<std::string> kernels() {
   std::vector<std::string> names;
