@@ -2,8 +2,10 @@
 // Batches are views over caller-owned arrays (no copies), in the layout numpy uses for (N, 3).
 #pragma once
 
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 
 namespace hitscan {
 
@@ -18,8 +20,8 @@ inline constexpr std::int32_t invalid_prim = -1;
 
 /// A batch of rays: origins and directions are `count` rows of 3 floats (x, y, z).
 /// tmin/tmax are per-ray arrays with stride 1, or one value broadcast with stride 0.
-/// A hit counts only when tmin < t < tmax (open interval). t is in units of the direction's
-/// length, which need not be 1.
+/// A hit counts only when tmin < t < tmax (open interval; tmin <= t with include_tmin). t is in
+/// units of the direction's length, which need not be 1.
 struct RayBatchView {
   const float* origins = nullptr;
   const float* directions = nullptr;
@@ -28,12 +30,25 @@ struct RayBatchView {
   const float* tmax = nullptr;
   std::size_t tmax_stride = 0;
   std::size_t count = 0;
+  /// A hit at exactly t = tmin counts too: a ray that starts on a surface reports it at t = 0.
+  bool include_tmin = false;
+  /// Optional, count entries: a triangle ray i never reports (the one a secondary ray leaves:
+  /// robust where an offset along the normal is not), or invalid_prim for none.
+  const std::int32_t* exclude_prim = nullptr;
 
   Vec3f origin(std::size_t i) const { return {origins[3 * i], origins[3 * i + 1], origins[3 * i + 2]}; }
   Vec3f direction(std::size_t i) const {
     return {directions[3 * i], directions[3 * i + 1], directions[3 * i + 2]};
   }
-  float t_min(std::size_t i) const { return tmin[i * tmin_stride]; }
+  /// The triangle ray i skips, as the kernels compare ids (none: the largest uint32).
+  std::uint32_t excluded(std::size_t i) const {
+    return exclude_prim ? static_cast<std::uint32_t>(exclude_prim[i]) : 0xffffffffu;
+  }
+  /// The open interval's start as the kernels read it (just below tmin with include_tmin).
+  float t_min(std::size_t i) const {
+    const float t = tmin[i * tmin_stride];
+    return include_tmin ? std::nextafter(t, -std::numeric_limits<float>::infinity()) : t;
+  }
   float t_max(std::size_t i) const { return tmax[i * tmax_stride]; }
 };
 

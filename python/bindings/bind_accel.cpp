@@ -28,10 +28,11 @@ using Rows = nb::ndarray<const float, nb::shape<-1, 3>, nb::c_contig, nb::device
 using Floats = nb::ndarray<const float, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 template <typename T>
 using Out = nb::ndarray<T, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+using Ids = std::optional<nb::ndarray<const std::int32_t, nb::ndim<1>, nb::c_contig, nb::device::cpu>>;
 
 // tmin/tmax arrive as (1,) to broadcast or (N,) per ray; the Python layer has checked lengths.
 RayBatchView ray_view(const Rows& origins, const Rows& directions, const Floats& tmin,
-                      const Floats& tmax) {
+                      const Floats& tmax, bool include_tmin = false, const Ids& exclude = {}) {
   const std::size_t n = origins.shape(0);
   auto check = [n](std::size_t got, const char* name) {
     if (got != n)
@@ -41,8 +42,10 @@ RayBatchView ray_view(const Rows& origins, const Rows& directions, const Floats&
   check(directions.shape(0), "directions");
   if (tmin.shape(0) != 1) check(tmin.shape(0), "tmin");
   if (tmax.shape(0) != 1) check(tmax.shape(0), "tmax");
-  return {origins.data(),       directions.data(), tmin.data(), tmin.shape(0) == 1 ? 0u : 1u,
-          tmax.data(),          tmax.shape(0) == 1 ? 0u : 1u, n};
+  if (exclude) check(exclude->shape(0), "exclude_prim");
+  return {origins.data(), directions.data(), tmin.data(), tmin.shape(0) == 1 ? 0u : 1u,
+          tmax.data(),    tmax.shape(0) == 1 ? 0u : 1u, n,      include_tmin,
+          exclude ? exclude->data() : nullptr};
 }
 
 template <typename T>
@@ -144,8 +147,9 @@ void bind_accel(nb::module_& m) {
           "intersect",
           [](const Accel& self, Rows origins, Rows directions, Floats tmin, Floats tmax,
              Out<float> t, Out<std::int32_t> prim, Out<float> u, Out<float> v, unsigned threads,
-             std::optional<Counters> counters) {
-            const RayBatchView rays = ray_view(origins, directions, tmin, tmax);
+             std::optional<Counters> counters, bool include_tmin, Ids exclude) {
+            const RayBatchView rays =
+                ray_view(origins, directions, tmin, tmax, include_tmin, exclude);
             check_out(t, rays.count, "t");
             check_out(prim, rays.count, "prim");
             check_out(u, rays.count, "u");
@@ -161,12 +165,13 @@ void bind_accel(nb::module_& m) {
           },
           nb::arg("origins"), nb::arg("directions"), nb::arg("tmin"), nb::arg("tmax"),
           nb::arg("t"), nb::arg("prim"), nb::arg("u"), nb::arg("v"), nb::arg("threads") = 0,
-          nb::arg("counters") = nb::none())
+          nb::arg("counters") = nb::none(), nb::arg("include_tmin") = false,
+          nb::arg("exclude_prim").none() = nb::none())
       .def(
           "occluded",
           [](const Accel& self, Rows origins, Rows directions, Floats tmin, Floats tmax,
-             Out<bool> out, unsigned threads, std::optional<Counters> counters) {
-            const RayBatchView rays = ray_view(origins, directions, tmin, tmax);
+             Out<bool> out, unsigned threads, std::optional<Counters> counters, Ids exclude) {
+            const RayBatchView rays = ray_view(origins, directions, tmin, tmax, false, exclude);
             check_out(out, rays.count, "occluded");
             auto* mask = reinterpret_cast<std::uint8_t*>(out.data());
             const std::optional<CounterBatchView> view = counter_view(counters, rays.count);
@@ -178,7 +183,8 @@ void bind_accel(nb::module_& m) {
             });
           },
           nb::arg("origins"), nb::arg("directions"), nb::arg("tmin"), nb::arg("tmax"),
-          nb::arg("out"), nb::arg("threads") = 0, nb::arg("counters") = nb::none())
+          nb::arg("out"), nb::arg("threads") = 0, nb::arg("counters") = nb::none(),
+          nb::arg("exclude_prim").none() = nb::none())
       .def(
           "visible",
           [](const Accel& self, Rows p, Rows q, float eps, Out<bool> out, unsigned threads) {
@@ -195,6 +201,87 @@ void bind_accel(nb::module_& m) {
             });
           },
           nb::arg("p"), nb::arg("q"), nb::arg("eps"), nb::arg("out"), nb::arg("threads") = 0)
+      .def(
+          "intersect_all",
+          [](const Accel& self, Rows origins, Rows directions, Floats tmin, Floats tmax,
+             std::size_t max_hits, bool dedup, unsigned threads, bool include_tmin, Ids exclude) {
+            // {offsets: (N + 1,) uint64, t, u, v: (H,) float32, prim: (H,) int32}
+            const RayBatchView rays =
+                ray_view(origins, directions, tmin, tmax, include_tmin, exclude);
+            HitList list;
+            PythonCall call("intersect_all()");
+            const QueryOptions options{threads, call.interrupt()};
+            const AllHitsOptions all{max_hits, dedup ? Dedup::shared : Dedup::none};
+            call.run([&] { list = self.intersect_all(rays, all, options); });
+            const std::size_t n = list.t.size();
+            nb::dict d;
+            d["offsets"] = owned_array(std::move(list.offsets), rays.count + 1);
+            d["t"] = owned_array(std::move(list.t), n);
+            d["u"] = owned_array(std::move(list.u), n);
+            d["v"] = owned_array(std::move(list.v), n);
+            d["prim"] = owned_array(std::move(list.prim), n);
+            return d;
+          },
+          nb::arg("origins"), nb::arg("directions"), nb::arg("tmin"), nb::arg("tmax"),
+          nb::arg("max_hits"), nb::arg("dedup"), nb::arg("threads") = 0,
+          nb::arg("include_tmin") = false, nb::arg("exclude_prim").none() = nb::none())
+      .def(
+          "count_hits",
+          [](const Accel& self, Rows origins, Rows directions, Floats tmin, Floats tmax,
+             Out<std::uint32_t> out, bool dedup, unsigned threads, bool include_tmin,
+             Ids exclude) {
+            const RayBatchView rays =
+                ray_view(origins, directions, tmin, tmax, include_tmin, exclude);
+            check_out(out, rays.count, "count_hits");
+            PythonCall call("count_hits()");
+            const QueryOptions options{threads, call.interrupt()};
+            call.run([&] {
+              self.count_hits(rays, out.data(), dedup ? Dedup::shared : Dedup::none, options);
+            });
+          },
+          nb::arg("origins"), nb::arg("directions"), nb::arg("tmin"), nb::arg("tmax"),
+          nb::arg("out"), nb::arg("dedup"), nb::arg("threads") = 0,
+          nb::arg("include_tmin") = false, nb::arg("exclude_prim").none() = nb::none())
+      .def(
+          "closest_points",
+          [](const Accel& self, Rows points, float max_distance, Out<float> point,
+             Out<std::int32_t> prim, Out<float> u, Out<float> v, Out<float> distance,
+             unsigned threads) {
+            const std::size_t n = points.shape(0);
+            check_out(point, 3 * n, "point");
+            check_out(prim, n, "prim");
+            check_out(u, n, "u");
+            check_out(v, n, "v");
+            check_out(distance, n, "distance");
+            PythonCall call("closest_points()");
+            const QueryOptions options{threads, call.interrupt()};
+            const ClosestPointBatchView out{point.data(), prim.data(), u.data(), v.data(),
+                                            distance.data()};
+            call.run([&] { self.closest_points(points.data(), n, max_distance, out, options); });
+          },
+          nb::arg("points"), nb::arg("max_distance"), nb::arg("point"), nb::arg("prim"),
+          nb::arg("u"), nb::arg("v"), nb::arg("distance"), nb::arg("threads") = 0)
+      .def(
+          "signed_distance",
+          [](const Accel& self, Rows points, Out<float> out, unsigned threads) {
+            const std::size_t n = points.shape(0);
+            check_out(out, n, "signed_distance");
+            PythonCall call("signed_distance()");
+            const QueryOptions options{threads, call.interrupt()};
+            call.run([&] { self.signed_distance(points.data(), n, out.data(), options); });
+          },
+          nb::arg("points"), nb::arg("out"), nb::arg("threads") = 0)
+      .def("topology", [](const Accel& self) {
+        MeshTopology t;
+        PythonCall("topology()").run([&] { t = self.topology(); });
+        nb::dict d;
+        d["closed"] = t.closed();
+        d["boundary_edges"] = t.boundary_edges;
+        d["non_manifold_edges"] = t.non_manifold_edges;
+        d["misoriented_edges"] = t.misoriented_edges;
+        d["volume"] = t.volume;
+        return d;
+      })
       .def_static("presets", [] {
         // name -> the options of that preset, so Python reads them from the one C++ source
         nb::dict presets;

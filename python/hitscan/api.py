@@ -41,7 +41,14 @@ def kernels() -> list[str]:
 
 
 def _array(where: str, name: str, value: Any, kinds: str = "fiu") -> np.ndarray:
-    """value as an array of one of the dtype kinds (f: float, i/u: integer)."""
+    """value as an array of one of the dtype kinds (f: float, i/u: integer). numpy arrays,
+    objects with __dlpack__ (PyTorch CPU tensors, ...), the buffer protocol or __array__ are
+    read without a copy where their memory allows."""
+    if not isinstance(value, np.ndarray) and hasattr(value, "__dlpack__"):
+        try:
+            value = np.from_dlpack(value)
+        except (TypeError, ValueError, RuntimeError, BufferError):
+            pass  # not on the CPU, or no DLPack numpy takes: asarray below says why
     try:
         arr = np.asarray(value)
     except Exception as exc:  # ragged lists and the like
@@ -111,9 +118,16 @@ class Mesh:
     vertices: (V, 3) float32 or float64 (integers are converted); stored as float32.
     faces: (F, 3) of any integer dtype, each index in [0, V).
     Degenerate (zero-area) triangles are kept and never hit.
+    vertex_normals: optional (V, 3), for Hits.normals(smooth=True).
+    shift: (3,) float64, zero unless the mesh lies far from the origin (its box's centre
+    farther than 16 times its size): then the core keeps its coordinates relative to that
+    centre (subtracted in float64), and every query translates its points the same way, so
+    float32 keeps the precision of the mesh's own size. Results are in the caller's
+    coordinates either way.
     """
 
-    def __init__(self, vertices: Any, faces: Any, *, _where: str = "Mesh()"):
+    def __init__(self, vertices: Any, faces: Any, *, vertex_normals: Any = None,
+                 _where: str = "Mesh()"):
         v = _rows(_where, "vertices", vertices)
         if v.dtype not in (np.float32, np.float64):
             v = v.astype(np.float64)
@@ -130,15 +144,46 @@ class Mesh:
         f = np.ascontiguousarray(f)
         # Own copies, read-only: the caller's arrays stay writeable, and changing them later
         # cannot make mesh.vertices disagree with the geometry the trees were built from.
-        if np.may_share_memory(v, vertices):
+        # (A view of memory we did not allocate, e.g. read through DLPack, is copied too.)
+        if not v.flags.owndata or np.may_share_memory(v, vertices):
             v = v.copy()
-        if np.may_share_memory(f, faces):
+        if not f.flags.owndata or np.may_share_memory(f, faces):
             f = f.copy()
-        self._core = _core.Mesh(v, f)  # validates values; raises HitscanError
+        self.shift = _shift(v)
+        if self.shift.any():
+            # Far from the origin: the core keeps coordinates relative to the box's centre,
+            # subtracted in float64, so float32 keeps the precision of the mesh's own size.
+            with np.errstate(invalid="ignore", over="ignore"):
+                self._core = _core.Mesh(v.astype(np.float64) - self.shift, f)
+        else:
+            self._core = _core.Mesh(v, f)  # validates values; raises HitscanError
         self.vertices = v
         self.faces = f
         self.vertices.flags.writeable = False
         self.faces.flags.writeable = False
+        self._vertex_normals = None
+        if vertex_normals is not None:
+            n = _rows(_where, "vertex_normals", vertex_normals, len(v)).astype(np.float64)
+            if not np.isfinite(n).all():
+                raise HitscanError(f"{_where}: vertex_normals has NaN or infinite values")
+            self._vertex_normals = n
+            self._vertex_normals.flags.writeable = False
+
+    @property
+    def vertex_normals(self) -> np.ndarray:
+        """(V, 3) float64 unit normals: those given to Mesh(), else the area-weighted mean of
+        the normals of the triangles around each vertex (zero for unused vertices)."""
+        if self._vertex_normals is None:
+            tri = self.vertices[self.faces].astype(np.float64)
+            n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+            acc = np.zeros((len(self.vertices), 3))
+            for k in range(3):
+                np.add.at(acc, self.faces[:, k], n)
+            length = np.linalg.norm(acc, axis=1, keepdims=True)
+            acc = np.divide(acc, length, out=np.zeros_like(acc), where=length > 0)
+            acc.flags.writeable = False
+            self._vertex_normals = acc
+        return self._vertex_normals
 
     @property
     def triangle_count(self) -> int:
@@ -156,10 +201,30 @@ class Mesh:
     @property
     def bounds(self) -> np.ndarray:
         """(2, 3) array: minimum and maximum corner of the bounding box."""
-        return np.array(self._core.bounds, dtype=np.float64)
+        return np.array(self._core.bounds, dtype=np.float64) + self.shift
 
     def __repr__(self) -> str:
         return f"hitscan.Mesh({self.vertex_count} vertices, {self.triangle_count} triangles)"
+
+
+#: A mesh whose box centre lies farther from the origin than this many times its size is
+#: stored relative to that centre (Mesh.shift).
+_SHIFT_RATIO = 16.0
+
+
+def _shift(vertices: np.ndarray) -> np.ndarray:
+    """(3,) float64: the translation the core's coordinates are relative to, zero for meshes
+    near the origin. At |x| ~ 5e5 float32 steps by 0.03: a mesh of size 1 there would be
+    traced at a thirtieth of its size in precision; relative to its centre it keeps it all."""
+    if not len(vertices) or not np.isfinite(vertices).all():
+        return np.zeros(3)  # the core reports the bad values
+    lo = vertices.min(axis=0).astype(np.float64)
+    hi = vertices.max(axis=0).astype(np.float64)
+    centre = (lo + hi) / 2
+    size = float((hi - lo).max())
+    if float(np.abs(centre).max()) <= _SHIFT_RATIO * size:
+        return np.zeros(3)
+    return centre
 
 
 def as_mesh(mesh: Any, faces: Any = None, where: str = "build()") -> Mesh:
@@ -209,12 +274,35 @@ class Hits:
     counters: a TraversalCounters when the query was made with stats=True, else None.
     """
 
-    __slots__ = ("t", "prim", "u", "v", "counters")
+    __slots__ = ("t", "prim", "u", "v", "counters", "invalid", "_mesh")
 
     def __init__(self, t: np.ndarray, prim: np.ndarray, u: np.ndarray, v: np.ndarray,
-                 counters: TraversalCounters | None = None):
+                 counters: TraversalCounters | None = None, mesh: Mesh | None = None,
+                 invalid: np.ndarray | None = None):
         self.t, self.prim, self.u, self.v = t, prim, u, v
         self.counters = counters
+        self.invalid = np.empty(0, np.int64) if invalid is None else invalid
+        self._mesh = mesh
+
+    def _surface(self, where: str) -> Mesh:
+        if self._mesh is None:
+            raise HitscanError(f"Hits.{where}: these hits know no mesh (made by hand or "
+                               "concatenated); use those of Scene.intersect()")
+        return self._mesh
+
+    def points(self) -> np.ndarray:
+        """(N, 3) float64 hit points from the barycentrics and the mesh's vertices (as
+        given, float64 when they were): on the triangle itself, unlike origin + t * direction;
+        NaN for misses."""
+        from .surface import surface_points
+        return surface_points(self._surface("points()"), self.prim, self.u, self.v)
+
+    def normals(self, smooth: bool = False) -> np.ndarray:
+        """(N, 3) float64 unit normals; NaN for misses. smooth=False: the triangle's
+        geometric normal (v1 - v0) x (v2 - v0), on the side its winding gives; smooth=True:
+        Mesh.vertex_normals interpolated at the hit."""
+        from .surface import surface_normals
+        return surface_normals(self._surface("normals()"), self.prim, self.u, self.v, smooth)
 
     @staticmethod
     def concatenate(parts: list[Hits]) -> Hits:
@@ -287,47 +375,191 @@ class Scene:
         self._accel = _core.Accel.build(mesh._core, self.structure, self.threads, rest,
                                         progress=progress)
 
-    def _rays(self, where: str, origins: Any, directions: Any, tmin: Any, tmax: Any):
-        o = _ray_rows(where, "origins", origins)
+    def _rays(self, where: str, origins: Any, directions: Any, tmin: Any, tmax: Any,
+              invalid: str = "raise", include_start: bool = False):
+        """The rays as the core reads them, and the indices of the invalid ones, which with
+        invalid="miss" are replaced by rays with an empty interval (they hit nothing)."""
+        o = self._points(where, "origins", origins)
         d = _ray_rows(where, "directions", directions, len(o))
-        return (o, d, _interval_bound(where, "tmin", tmin, len(o)),
-                _interval_bound(where, "tmax", tmax, len(o)))
+        t0 = _interval_bound(where, "tmin", tmin, len(o))
+        t1 = _interval_bound(where, "tmax", tmax, len(o))
+        if not isinstance(include_start, (bool, np.bool_)):
+            raise HitscanError(f"{where}: include_start = {include_start!r}; expected True or "
+                               "False")
+        if invalid == "raise":
+            return (o, d, t0, t1), None
+        if invalid != "miss":
+            raise HitscanError(f"{where}: invalid = {invalid!r}; expected \"raise\" or \"miss\"")
+        bad = invalid_rays(o, d, t0, t1)
+        index = np.flatnonzero(bad)
+        if len(index):
+            o, d = o.copy(), d.copy()
+            o[index], d[index] = 0.0, (1.0, 0.0, 0.0)
+            t0 = np.broadcast_to(t0, len(o)).copy()
+            t1 = np.broadcast_to(t1, len(o)).copy()
+            t0[index], t1[index] = 0.0, 0.0
+        return (o, d, t0, t1), index
+
+    def _points(self, where: str, name: str, value: Any, count: int | None = None):
+        """Points (ray origins, query points) in the core's coordinates: translated by the
+        mesh's shift in float64 first, for meshes far from the origin."""
+        if not self.mesh.shift.any():
+            return _ray_rows(where, name, value, count)
+        arr = _rows(where, name, value, count)
+        return _float32(where, name, arr.astype(np.float64) - self.mesh.shift)
 
     def _query_threads(self, where: str, threads: Any) -> int:
         return self.threads if threads is None else _threads(where, threads)
 
     def intersect(self, origins: Any, directions: Any, tmin: Any = 0.0, tmax: Any = np.inf, *,
-                  threads: int | None = None, stats: bool = False) -> Hits:
+                  threads: int | None = None, stats: bool = False, invalid: str = "raise",
+                  include_start: bool = False, exclude_prim: Any = None) -> Hits:
         """Closest hit of each ray in the open interval (tmin, tmax).
 
         origins, directions: (N, 3); directions need not be unit length (t is measured in
         units of each direction's length). tmin, tmax: scalars or (N,) arrays.
         stats=True also counts the work per ray (hits.counters), in a separate kernel
         instance: queries without it pay nothing.
+        invalid="raise" (default): a ray with NaN or infinite values, a zero direction or a
+        NaN or negative tmin/tmax raises HitscanError naming it, before anything is traced;
+        "miss": such rays report a miss and hits.invalid lists them.
+        include_start=True: a hit at exactly t = tmin counts too (a ray that starts on a
+        surface reports it at t = 0).
+        exclude_prim: (N,) triangle ids, -1 for none: ray i never reports triangle
+        exclude_prim[i] (the one a secondary ray leaves; robust where an offset along the
+        normal is not).
+        hits.points() and hits.normals() give the hit points and normals.
         """
         where = "intersect()"
-        rays = self._rays(where, origins, directions, tmin, tmax)
+        rays, bad = self._rays(where, origins, directions, tmin, tmax, invalid, include_start)
         n = len(rays[0])
         hits = Hits(np.empty(n, np.float32), np.empty(n, np.int32), np.empty(n, np.float32),
-                    np.empty(n, np.float32), TraversalCounters(n) if stats else None)
+                    np.empty(n, np.float32), TraversalCounters(n) if stats else None,
+                    self.mesh, bad)
         self._accel.intersect(*rays, hits.t, hits.prim, hits.u, hits.v,
                               self._query_threads(where, threads),
-                              hits.counters.arrays() if stats else None)
+                              hits.counters.arrays() if stats else None, bool(include_start),
+                              _exclude_prim(where, exclude_prim, n))
         return hits
 
     def occluded(self, origins: Any, directions: Any, tmin: Any = 0.0, tmax: Any = np.inf, *,
-                 threads: int | None = None, stats: bool = False):
+                 threads: int | None = None, stats: bool = False, invalid: str = "raise",
+                 exclude_prim: Any = None):
         """(N,) bool: True where something lies in (tmin, tmax) along the ray (shadow rays).
 
-        With stats=True, returns (mask, TraversalCounters).
+        With stats=True, returns (mask, TraversalCounters). invalid="miss": invalid rays
+        (see intersect) are reported unblocked instead of raising. exclude_prim: as for
+        intersect() (a shadow ray never blocked by the triangle it leaves).
         """
         where = "occluded()"
-        rays = self._rays(where, origins, directions, tmin, tmax)
+        rays, _ = self._rays(where, origins, directions, tmin, tmax, invalid)
         out = np.empty(len(rays[0]), np.bool_)
         counters = TraversalCounters(len(out)) if stats else None
         self._accel.occluded(*rays, out, self._query_threads(where, threads),
-                             counters.arrays() if stats else None)
+                             counters.arrays() if stats else None,
+                             _exclude_prim(where, exclude_prim, len(out)))
         return (out, counters) if stats else out
+
+    def intersect_all(self, origins: Any, directions: Any, tmin: Any = 0.0,
+                      tmax: Any = np.inf, *, max_hits: int | None = None,
+                      dedup: str = "shared", threads: int | None = None,
+                      invalid: str = "raise", include_start: bool = False,
+                      exclude_prim: Any = None):
+        """Every hit of each ray in (tmin, tmax), in one traversal per ray: a HitList (CSR:
+        ray i's hits are offsets[i]:offsets[i + 1] of t, prim, u, v, sorted by t, then prim).
+
+        max_hits: keep each ray's nearest max_hits crossings (None: all); the traversal
+        stops looking beyond the last one kept. dedup="shared" (default): a ray through an
+        edge or vertex that several triangles share (same position) reports that crossing
+        once, by the triangle of smallest (t, prim); "none": every triangle hit there.
+        A triangle that a structure stores in several leaves counts once either way.
+        invalid, include_start, exclude_prim: as for intersect(). Answered by naive and every tree
+        structure (not dacrt or cuda.bvh2).
+        """
+        from .surface import HitList
+        where = "intersect_all()"
+        rays, bad = self._rays(where, origins, directions, tmin, tmax, invalid, include_start)
+        if max_hits is None:
+            limit = 0
+        elif (isinstance(max_hits, bool) or not isinstance(max_hits, numbers.Integral)
+              or max_hits < 1):
+            raise HitscanError(f"{where}: max_hits = {max_hits!r}; expected None or an "
+                               "integer >= 1")
+        else:
+            limit = int(max_hits)
+        d = self._accel.intersect_all(*rays, limit, _dedup(where, dedup),
+                                      self._query_threads(where, threads), bool(include_start),
+                                      _exclude_prim(where, exclude_prim, len(rays[0])))
+        return HitList(d["offsets"], d["t"], d["prim"], d["u"], d["v"], self.mesh, bad)
+
+    def count_hits(self, origins: Any, directions: Any, tmin: Any = 0.0, tmax: Any = np.inf,
+                   *, dedup: str = "shared", threads: int | None = None,
+                   invalid: str = "raise", include_start: bool = False,
+                   exclude_prim: Any = None) -> np.ndarray:
+        """(N,) uint32: the number of crossings of each ray in (tmin, tmax), as
+        intersect_all() would list them, without keeping them."""
+        where = "count_hits()"
+        rays, _ = self._rays(where, origins, directions, tmin, tmax, invalid, include_start)
+        out = np.empty(len(rays[0]), np.uint32)
+        self._accel.count_hits(*rays, out, _dedup(where, dedup),
+                               self._query_threads(where, threads), bool(include_start),
+                               _exclude_prim(where, exclude_prim, len(out)))
+        return out
+
+    def closest_points(self, points: Any, max_distance: float = np.inf, *,
+                       threads: int | None = None):
+        """The closest point of the surface to each of points (N, 3), within max_distance:
+        a ClosestPoints (point, prim, u, v, distance; prim -1 and distance inf where nothing
+        lies within reach). Of equally close triangles, the lowest id; degenerate triangles
+        are never closest. Exact in double precision for the float32 points. The first point
+        query builds a binary BVH of its own (tens of ms per 100k triangles)."""
+        from .surface import ClosestPoints
+        where = "closest_points()"
+        p = self._points(where, "points", points)
+        if (isinstance(max_distance, bool) or not isinstance(max_distance, numbers.Real)
+                or not float(max_distance) >= 0):
+            raise HitscanError(f"{where}: max_distance = {max_distance!r}; expected a number "
+                               ">= 0 (or inf)")
+        n = len(p)
+        out = ClosestPoints(np.empty((n, 3), np.float32), np.empty(n, np.int32),
+                            np.empty(n, np.float32), np.empty(n, np.float32),
+                            np.empty(n, np.float32), self.mesh)
+        self._accel.closest_points(p, float(max_distance), out.point.reshape(-1), out.prim,
+                                   out.u, out.v, out.distance,
+                                   self._query_threads(where, threads))
+        if self.mesh.shift.any():
+            out.point = out.point + self.mesh.shift  # float64: float32 would lose the shift's bits
+        return out
+
+    def distance(self, points: Any, *, threads: int | None = None) -> np.ndarray:
+        """(N,) float32: the distance from each point to the surface."""
+        return self.closest_points(points, threads=threads).distance
+
+    def signed_distance(self, points: Any, *, threads: int | None = None) -> np.ndarray:
+        """(N,) float32: the distance to the surface, negative inside, 0 on it. The side is
+        that of the angle-weighted pseudo-normal at the closest point (exact near edges and
+        vertices). Needs a closed mesh (Scene.topology()["closed"]): else HitscanError. A
+        mesh whose faces all point inwards is read as pointing outwards."""
+        where = "signed_distance()"
+        p = self._points(where, "points", points)
+        out = np.empty(len(p), np.float32)
+        self._accel.signed_distance(p, out, self._query_threads(where, threads))
+        return out
+
+    def contains(self, points: Any, *, threads: int | None = None) -> np.ndarray:
+        """(N,) bool: True for points inside the closed mesh or on its surface (the sign of
+        signed_distance). Open meshes raise HitscanError: they have no inside."""
+        return self.signed_distance(points, threads=threads) <= 0
+
+    def occupancy(self, points: Any, *, threads: int | None = None) -> np.ndarray:
+        """(N,) float32: 1 inside (or on) the closed mesh, 0 outside (contains as numbers)."""
+        return self.contains(points, threads=threads).astype(np.float32)
+
+    def topology(self) -> dict:
+        """The mesh's edges as the point queries see them (vertices at one position are one,
+        degenerate triangles take no part): closed, boundary_edges, non_manifold_edges,
+        misoriented_edges and volume (negative when the faces point inwards)."""
+        return dict(self._accel.topology())
 
     def visible(self, p: Any, q: Any, *, eps: float = 1e-6, threads: int | None = None) -> np.ndarray:
         """(N,) bool: True where the open segment from p[i] to q[i] is unobstructed.
@@ -339,8 +571,8 @@ class Scene:
         trims are visible; eps=0 tests the whole open segment.
         """
         where = "visible()"
-        pp = _ray_rows(where, "p", p)
-        qq = _ray_rows(where, "q", q, len(pp))
+        pp = self._points(where, "p", p)
+        qq = self._points(where, "q", q, len(pp))
         if not isinstance(eps, numbers.Real) or not 0.0 <= float(eps) < 1.0:
             raise HitscanError(f"{where}: eps = {eps!r}; expected 0 <= eps < 1")
         out = np.empty(len(pp), np.bool_)
@@ -360,11 +592,49 @@ class Scene:
         Raises HitscanError for structures that store no tree (naive, dacrt,
         dacrt.sampled)."""
         d = self._accel.node_boxes()
-        return TreeBoxes(d["lower"], d["upper"], d["depth"], d["leaf"].view(np.bool_),
-                         d["primitives"])
+        lower, upper = d["lower"], d["upper"]
+        if self.mesh.shift.any():  # back in the caller's coordinates
+            lower, upper = lower + self.mesh.shift, upper + self.mesh.shift
+        return TreeBoxes(lower, upper, d["depth"], d["leaf"].view(np.bool_), d["primitives"])
 
     def __repr__(self) -> str:
         return f"hitscan.Scene({self.structure!r}, {self.mesh.triangle_count} triangles)"
+
+
+def _exclude_prim(where: str, value: Any, count: int) -> np.ndarray | None:
+    """exclude_prim as the core reads it: (N,) int32, -1 for none; the core checks the ids
+    against the mesh."""
+    if value is None:
+        return None
+    arr = _array(where, "exclude_prim", value, kinds="iu")
+    if arr.ndim == 0:
+        arr = np.full(count, arr)
+    if arr.shape != (count,):
+        raise HitscanError(f"{where}: exclude_prim has shape {arr.shape}; expected ({count},) "
+                           "(one triangle id per ray, -1 for none)")
+    if arr.size and (int(arr.min()) < -1 or int(arr.max()) > np.iinfo(np.int32).max):
+        i = int(np.argmax((arr < -1) | (arr > np.iinfo(np.int32).max)))
+        raise HitscanError(f"{where}: exclude_prim[{i}] = {int(arr[i])}; expected -1 (none) "
+                           "or a triangle id")
+    return np.ascontiguousarray(arr, dtype=np.int32)
+
+
+def _dedup(where: str, dedup: Any) -> bool:
+    if dedup not in ("shared", "none"):
+        raise HitscanError(f"{where}: dedup = {dedup!r}; expected \"shared\" or \"none\"")
+    return dedup == "shared"
+
+
+def invalid_rays(origins: np.ndarray, directions: np.ndarray, tmin: np.ndarray,
+                 tmax: np.ndarray) -> np.ndarray:
+    """(N,) bool: the rays the core refuses (NaN or infinite coordinates, a direction whose
+    largest component is below 2**-64, NaN or negative tmin/tmax)."""
+    with np.errstate(invalid="ignore"):
+        bad = ~np.isfinite(origins).all(axis=1) | ~np.isfinite(directions).all(axis=1)
+        bad |= ~(np.abs(directions).max(axis=1, initial=0.0) >= 2.0**-64)
+        for bound in (tmin, tmax):
+            bad |= np.broadcast_to(np.isnan(bound) | (bound < 0), bad.shape)
+    return bad
 
 
 def presets() -> dict:

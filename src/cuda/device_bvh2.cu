@@ -86,6 +86,7 @@ __device__ __forceinline__ void trace_ray(const KernelArgs& a, std::uint32_t i) 
   q.org = {o[0], o[1], o[2]};
   q.dir = {d[0], d[1], d[2]};
   q.tmin = a.rays.tmin[j * a.rays.tmin_stride];
+  if (a.rays.include_tmin) q.tmin = nextafterf(q.tmin, -INFINITY);
   q.tmax = a.rays.tmax[j * a.rays.tmax_stride];
   q.slack = box_slack(q.org, q.dir, a.bounds);
   const BoxRay br = BoxRay::make(q.org, q.dir);

@@ -100,13 +100,27 @@ void validate_batch(const RayBatchView& rays, const char* where, unsigned thread
   if (error) std::rethrow_exception(error);
 }
 
+// exclude_prim names a triangle of the mesh or none: any other id is a caller's bug.
+void check_excluded(const RayBatchView& rays, std::size_t triangles, const char* where) {
+  if (!rays.exclude_prim) return;
+  for (std::size_t i = 0; i < rays.count; ++i) {
+    const std::int32_t id = rays.exclude_prim[i];
+    if (id != invalid_prim && (id < 0 || std::size_t(id) >= triangles))
+      throw Error(ErrorCode::index_out_of_range,
+                  std::string(where) + ": exclude_prim[" + std::to_string(i) + "] = " +
+                      std::to_string(id) + "; expected -1 (none) or a triangle id in [0, " +
+                      std::to_string(triangles) + ")");
+  }
+}
+
 // The one batch loop behind the four queries: validate every ray, then chunks over the pool,
 // of the size the structure asks for. With an Interrupt, every chunk checks it first (a
 // thread's range is cut into chunks even on one thread), and the call throws once stopped.
 template <typename Trace>
 void run_batch(const Structure& structure, const RayBatchView& rays, const char* where,
-               const QueryOptions& options, Trace trace) {
+               const QueryOptions& options, Trace trace, std::size_t triangles) {
   validate_batch(rays, where, options.threads);
+  check_excluded(rays, triangles, where);
   const std::size_t grain = structure.ray_grain(rays.count);
   if (options.interrupt == nullptr) {
     ThreadPool::global().parallel_for(rays.count, grain, options.threads, trace);
@@ -128,7 +142,7 @@ void Accel::intersect(const RayBatchView& rays, const HitBatchView& hits,
   run_batch(*impl_->structure, rays, "intersect()", options,
             [&](std::size_t begin, std::size_t end) {
     impl_->structure->intersect(rays, begin, end, hits, nullptr);
-  });
+  }, impl_->mesh.triangle_count());
 }
 
 void Accel::intersect_counted(const RayBatchView& rays, const HitBatchView& hits,
@@ -136,14 +150,14 @@ void Accel::intersect_counted(const RayBatchView& rays, const HitBatchView& hits
   run_batch(*impl_->structure, rays, "intersect()", options,
             [&](std::size_t begin, std::size_t end) {
     impl_->structure->intersect(rays, begin, end, hits, &counters);
-  });
+  }, impl_->mesh.triangle_count());
 }
 
 void Accel::occluded(const RayBatchView& rays, std::uint8_t* out, const QueryOptions& options) const {
   run_batch(*impl_->structure, rays, "occluded()", options,
             [&](std::size_t begin, std::size_t end) {
     impl_->structure->occluded(rays, begin, end, out, nullptr);
-  });
+  }, impl_->mesh.triangle_count());
 }
 
 void Accel::occluded_counted(const RayBatchView& rays, std::uint8_t* out,
@@ -151,7 +165,7 @@ void Accel::occluded_counted(const RayBatchView& rays, std::uint8_t* out,
   run_batch(*impl_->structure, rays, "occluded()", options,
             [&](std::size_t begin, std::size_t end) {
     impl_->structure->occluded(rays, begin, end, out, &counters);
-  });
+  }, impl_->mesh.triangle_count());
 }
 
 namespace {
@@ -186,7 +200,7 @@ HitList Accel::intersect_all(const RayBatchView& rays, const AllHitsOptions& all
     impl_->structure->intersect_all(rays, begin, end, sink);
     const std::lock_guard<std::mutex> lock(mutex);
     chunks.push_back({begin, std::move(sink.records())});
-  });
+  }, impl_->mesh.triangle_count());
   HitList list;
   list.offsets.resize(rays.count + 1);
   for (std::size_t i = 0; i < rays.count; ++i) list.offsets[i + 1] = list.offsets[i] + counts[i];
@@ -215,7 +229,7 @@ void Accel::count_hits(const RayBatchView& rays, std::uint32_t* out, Dedup dedup
   run_batch(*impl_->structure, rays, where, options, [&](std::size_t begin, std::size_t end) {
     RayHitCollector sink(impl_->mesh, {0, dedup}, out, false);
     impl_->structure->intersect_all(rays, begin, end, sink);
-  });
+  }, impl_->mesh.triangle_count());
 }
 
 void Accel::visible(const float* p, const float* q, std::size_t count, float eps, std::uint8_t* out,

@@ -26,6 +26,7 @@ RayBatchView sub_batch(const RayBatchView& rays, std::size_t begin, std::size_t 
   r.directions += 3 * begin;
   r.tmin += begin * rays.tmin_stride;
   r.tmax += begin * rays.tmax_stride;
+  if (r.exclude_prim) r.exclude_prim += begin;
   r.count = end - begin;
   return r;
 }
@@ -53,12 +54,14 @@ class CudaBvh2Structure final : public Structure {
 
   void intersect(const RayBatchView& rays, std::size_t begin, std::size_t end,
                  const HitBatchView& hits, const CounterBatchView* counters) const override {
-    if (counters) return host_run<ClosestHit>(rays, begin, end, hits, nullptr, counters);
+    // Counted runs and excluded triangles take the host kernel over the same tree.
+    if (counters || rays.exclude_prim)
+      return host_run<ClosestHit>(rays, begin, end, hits, nullptr, counters);
     device_->intersect(sub_batch(rays, begin, end), sub_hits(hits, begin), config_);
   }
   void occluded(const RayBatchView& rays, std::size_t begin, std::size_t end, std::uint8_t* out,
                 const CounterBatchView* counters) const override {
-    if (counters) return host_run<AnyHit>(rays, begin, end, {}, out, counters);
+    if (counters || rays.exclude_prim) return host_run<AnyHit>(rays, begin, end, {}, out, counters);
     device_->occluded(sub_batch(rays, begin, end), out + begin, config_);
   }
   // One item per query: the device wants every ray at once.
@@ -92,14 +95,19 @@ class CudaBvh2Structure final : public Structure {
   template <typename Policy>
   void host_run(const RayBatchView& rays, std::size_t begin, std::size_t end,
                 const HitBatchView& hits, std::uint8_t* out, const CounterBatchView* counters) const {
-    const auto trace = [&]<bool Speculative>() {
-      trace_batch<Policy, RayCounters>(rays, begin, end, hits, out, counters,
-                                       [&](RayQuery& q, RayCounters& c) {
+    const auto trace = [&]<bool Speculative, typename Counters>() {
+      trace_batch<Policy, Counters>(rays, begin, end, hits, out, counters,
+                                    [&](RayQuery& q, Counters& c) {
         trace_gpu_bvh2_host<Policy, Speculative, true>(layout_, q, LaneVote{}, c);
       });
     };
-    if (config_.speculative) trace.template operator()<true>();
-    else trace.template operator()<false>();
+    if (counters) {
+      if (config_.speculative) trace.template operator()<true, RayCounters>();
+      else trace.template operator()<false, RayCounters>();
+    } else {
+      if (config_.speculative) trace.template operator()<true, NoCounters>();
+      else trace.template operator()<false, NoCounters>();
+    }
   }
 
   Bvh2 bvh_;

@@ -17,6 +17,7 @@ HITSCAN_INLINE RayQuery ray_query(const RayBatchView& rays, std::size_t i) {
   q.dir = rays.direction(i);
   q.tmin = rays.t_min(i);
   q.tmax = rays.t_max(i);
+  q.exclude = rays.excluded(i);
   return q;
 }
 

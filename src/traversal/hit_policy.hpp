@@ -89,6 +89,7 @@ struct RayQuery {
   TriangleHit hit{std::numeric_limits<float>::infinity(), 0.0f, 0.0f};
   std::uint32_t prim = std::numeric_limits<std::uint32_t>::max();
   HitSink* sink = nullptr;  // AllHits queries only
+  std::uint32_t exclude = std::numeric_limits<std::uint32_t>::max();  // a triangle never reported
 
   bool found() const { return prim != std::numeric_limits<std::uint32_t>::max(); }
   HITSCAN_INLINE float box_tmin() const { return tmin - slack; }
@@ -99,6 +100,7 @@ struct RayQuery {
 /// The one place every kernel hands its hits to the policy.
 template <typename Policy>
 HITSCAN_INLINE bool record_hit(RayQuery& q, const TriangleHit& h, std::uint32_t id) {
+  if (id == q.exclude) [[unlikely]] return false;
   if constexpr (Policy::collects_all) {
     q.sink->add(q, h, id);
     return false;

@@ -32,6 +32,8 @@ struct alignas(64) PacketRays {
   float org[3][packet_size], dir[3][packet_size], inv[3][packet_size];
   float tmin[packet_size], tmax[packet_size], slack[packet_size], t_root[packet_size];
   float sx[packet_size], sy[packet_size], sz[packet_size];
+  std::uint32_t exclude[packet_size];  // RayBatchView::excluded
+  bool excluding;                      // any ray of the batch excludes a triangle
   std::int32_t kz[packet_size];
   std::uint32_t sign[packet_size];  // direction sign bits (x: 1, y: 2, z: 4) | kz << 3
   unsigned enters;                  // rays that enter the root box within [tmin, tmax]
@@ -43,8 +45,14 @@ struct alignas(64) PacketRays {
         org[a][l] = rays.origins[3 * i + std::size_t(a)];
         dir[a][l] = rays.directions[3 * i + std::size_t(a)];
       }
-      tmin[l] = rays.t_min(i), tmax[l] = rays.t_max(i);
+      // The raw bounds: RayBatchView::t_min's branch would keep this loop scalar.
+      tmin[l] = rays.tmin[i * rays.tmin_stride], tmax[l] = rays.t_max(i);
     }
+    if (rays.include_tmin) [[unlikely]]
+      for (int l = 0; l < packet_size; ++l) tmin[l] = rays.t_min(first + std::size_t(l));
+    excluding = rays.exclude_prim != nullptr;
+    for (int l = 0; l < packet_size; ++l)
+      exclude[l] = excluding ? rays.excluded(first + std::size_t(l)) : 0xffffffffu;
     // The operations of BoxRay::make, WatertightRay::make, box_slack and intersect_box, per
     // lane.
     std::uint32_t entered[packet_size];
@@ -108,6 +116,7 @@ struct alignas(64) PacketRays {
     q.org = {org[0][l], org[1][l], org[2][l]};
     q.dir = {dir[0][l], dir[1][l], dir[2][l]};
     q.tmin = tmin[l], q.tmax = tmax[l], q.slack = slack[l];
+    q.exclude = exclude[l];
     return q;
   }
   HITSCAN_INLINE WatertightRay watertight(int l) const {
@@ -284,6 +293,9 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lan
             ts[l] = h.t, us[l] = h.u, vs[l] = h.v;
           }
         }
+        if (p.excluding) [[unlikely]]  // the triangle a lane leaves is no hit for it
+          for (unsigned m = hit; m; m &= m - 1)
+            if (blk.id[lane] == q[__builtin_ctz(m)].exclude) hit &= ~(m & -m);
         for (unsigned m = hit; m; m &= m - 1) {
           const int l = __builtin_ctz(m);
           q[l].hit = {ts[l], us[l], vs[l]};

@@ -220,3 +220,114 @@ TEST(AllHits, EmptyBatch) {
 
 }  // namespace
 }  // namespace hitscan::test
+
+namespace hitscan::test {
+namespace {
+
+// A ray starting exactly on a triangle's plane (z = 0, exact in float) hits it at t = 0: only
+// with include_tmin, in every structure, for closest, any and all hits.
+TEST(IncludeTmin, CountsAHitAtTheStart) {
+  Scene scene;
+  scene.name = "floor";
+  scene.add_triangle({-1, -1, 0}, {1, -1, 0}, {0, 1, 0});
+  scene.add_triangle({-1, -1, 2}, {1, -1, 2}, {0, 1, 2});
+  Rays rays;
+  for (int i = 0; i < 40; ++i) rays.add({0.01f * float(i % 7), -0.02f * float(i % 5), 0}, {0, 0, 1});
+  for (const std::string& variant : structure_variants()) {
+    SCOPED_TRACE(variant);
+    const Accel accel = Accel::build(scene.mesh(), variant_options(variant));
+    RayBatchView view = rays.view();
+    const Hits open = intersect(accel, view);
+    view.include_tmin = true;
+    const Hits closed = intersect(accel, view);
+    const std::vector<std::uint8_t> blocked = occluded(accel, view);
+    for (std::size_t i = 0; i < rays.size(); ++i) {
+      ASSERT_EQ(open.prim[i], 1) << "ray " << i;
+      ASSERT_EQ(open.t[i], 2.0f);
+      ASSERT_EQ(closed.prim[i], 0) << "ray " << i;
+      ASSERT_EQ(closed.t[i], 0.0f);
+      ASSERT_EQ(blocked[i], 1);
+    }
+    if (variant.rfind("dacrt", 0) == 0 || variant.rfind("cuda", 0) == 0) continue;
+    const HitList all = accel.intersect_all(view);
+    for (std::size_t i = 0; i < rays.size(); ++i) ASSERT_EQ(all.offsets[i + 1] - all.offsets[i], 2u);
+  }
+}
+
+}  // namespace
+}  // namespace hitscan::test
+
+namespace hitscan::test {
+namespace {
+
+// Rays leaving a point of a triangle, with that triangle excluded: naive's closest hit is the
+// loop's over every other triangle, and every structure agrees with naive for closest, any and
+// all hits. Without the exclusion many would report their own triangle near t = 0.
+TEST(ExcludePrim, SkipsTheTriangleARayLeaves) {
+  for (const Scene& scene : {random_soup(300, 21), closed_sphere(6), coplanar(100, 22)}) {
+    SCOPED_TRACE(scene.name);
+    const Mesh mesh = scene.mesh();
+    const std::vector<Triangle> tris = make_triangles(mesh);
+    Rng rng(23);
+    Rays rays;
+    std::vector<std::int32_t> exclude;
+    for (std::size_t k = 0; k < 1500; ++k) {
+      const std::size_t f = k < 800 ? k / 16 % scene.face_count() : k % scene.face_count();
+      const float a = rng.uniform(), b = rng.uniform() * (1 - a);
+      const Vec3f p0 = scene.corner(f, 0), p1 = scene.corner(f, 1), p2 = scene.corner(f, 2);
+      const Vec3f o{p0.x + a * (p1.x - p0.x) + b * (p2.x - p0.x),
+                    p0.y + a * (p1.y - p0.y) + b * (p2.y - p0.y),
+                    p0.z + a * (p1.z - p0.z) + b * (p2.z - p0.z)};
+      // Groups of 16 from one triangle towards one point, as shadow rays towards a light:
+      // coherent, so the wide BVHs trace them as packets; the rest in random directions.
+      const bool packet = k < 800;
+      const Vec3f light{2.5f, 3.0f, 2.0f};
+      rays.add(o, packet ? Vec3f{light.x - o.x, light.y - o.y, light.z - o.z} : rng.unit_vector());
+      const std::size_t source = packet ? k / 16 % scene.face_count() : f;
+      exclude.push_back(k % 5 == 4 ? invalid_prim : std::int32_t(source));  // some exclude none
+    }
+    RayBatchView view = rays.view();
+    view.exclude_prim = exclude.data();
+    const Accel naive = Accel::build(mesh, {"naive"});
+    const Hits expected = intersect(naive, view);
+    std::size_t own_hits = 0;
+    for (std::size_t i = 0; i < rays.size(); ++i) {
+      const WatertightRay wr = WatertightRay::make(rays.origin(i), rays.direction(i));
+      float best = inf;
+      std::int32_t prim = invalid_prim;
+      for (std::size_t k = 0; k < tris.size(); ++k) {
+        TriangleHit h;
+        if (std::int32_t(k) == exclude[i] || !intersect_triangle(wr, tris[k], 0.0f, inf, h)) continue;
+        if (h.t < best) best = h.t, prim = std::int32_t(k);
+      }
+      ASSERT_EQ(expected.prim[i], prim) << "ray " << i;
+      ASSERT_EQ(expected.t[i], best) << "ray " << i;
+      TriangleHit h;
+      own_hits += exclude[i] != invalid_prim &&
+                  intersect_triangle(wr, tris[std::size_t(exclude[i])], 0.0f, inf, h);
+    }
+    if (scene.name != "closed_sphere") {
+      EXPECT_GT(own_hits, 0u);  // the exclusion had work to do
+    }
+    for (const std::string& variant : structure_variants()) {
+      SCOPED_TRACE(variant);
+      const Accel accel = Accel::build(mesh, variant_options(variant));
+      EXPECT_TRUE(hits_match(mesh, view, expected, intersect(accel, view)));
+      EXPECT_TRUE(occluded_match(view, expected, occluded(accel, view)));
+      if (variant.rfind("dacrt", 0) == 0 || variant.rfind("cuda", 0) == 0) continue;
+      const HitList all = accel.intersect_all(view, {0, Dedup::none});
+      for (std::size_t i = 0; i < rays.size(); ++i)
+        for (std::uint64_t k = all.offsets[i]; k < all.offsets[i + 1]; ++k)
+          ASSERT_NE(all.prim[k], exclude[i]) << "ray " << i;
+    }
+  }
+  const Accel accel = Accel::build(random_soup(10, 1).mesh(), {"bvh8"});
+  Rays rays = random_rays(random_soup(10, 1), 3, 2);
+  const std::int32_t bad[3] = {0, 10, -1};
+  RayBatchView view = rays.view();
+  view.exclude_prim = bad;
+  EXPECT_THROW(intersect(accel, view), Error);
+}
+
+}  // namespace
+}  // namespace hitscan::test
