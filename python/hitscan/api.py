@@ -546,14 +546,36 @@ class Scene:
         self._accel.signed_distance(p, out, self._query_threads(where, threads))
         return out
 
-    def contains(self, points: Any, *, threads: int | None = None) -> np.ndarray:
-        """(N,) bool: True for points inside the closed mesh or on its surface (the sign of
-        signed_distance). Open meshes raise HitscanError: they have no inside."""
-        return self.signed_distance(points, threads=threads) <= 0
+    def contains(self, points: Any, *, votes: int = 3, threads: int | None = None) -> np.ndarray:
+        """(N,) bool: True for points inside the closed mesh. Each point casts `votes` rays
+        (fixed directions, none along an axis or a diagonal) and counts their crossings
+        (count_hits, a shared edge or vertex crossed once); a point is inside when most
+        counts are odd, so that a ray grazing the surface or running along a face does not
+        decide alone. Points on the surface may go either way. Open meshes raise
+        HitscanError: they have no inside (Scene.topology())."""
+        where = "contains()"
+        if isinstance(votes, bool) or not isinstance(votes, numbers.Integral) or not (
+                1 <= votes <= len(_VOTE_DIRECTIONS)):
+            raise HitscanError(f"{where}: votes = {votes!r}; expected an integer in "
+                               f"[1, {len(_VOTE_DIRECTIONS)}]")
+        topology = self.topology()
+        if not topology["closed"]:
+            raise HitscanError(
+                f"{where}: the mesh is not closed ({topology['boundary_edges']} boundary, "
+                f"{topology['non_manifold_edges']} non-manifold and "
+                f"{topology['misoriented_edges']} misoriented edges); an inside needs a "
+                "closed, consistently oriented mesh")
+        p = _rows(where, "points", points)
+        n = len(p)
+        origins = np.repeat(p, votes, axis=0)
+        directions = np.tile(_VOTE_DIRECTIONS[:votes], (n, 1))
+        odd = self.count_hits(origins, directions, threads=threads).reshape(n, votes) % 2
+        return odd.sum(axis=1) * 2 > votes
 
-    def occupancy(self, points: Any, *, threads: int | None = None) -> np.ndarray:
-        """(N,) float32: 1 inside (or on) the closed mesh, 0 outside (contains as numbers)."""
-        return self.contains(points, threads=threads).astype(np.float32)
+    def occupancy(self, points: Any, *, votes: int = 3,
+                  threads: int | None = None) -> np.ndarray:
+        """(N,) float32: 1 inside the closed mesh, 0 outside (contains as numbers)."""
+        return self.contains(points, votes=votes, threads=threads).astype(np.float32)
 
     def topology(self) -> dict:
         """The mesh's edges as the point queries see them (vertices at one position are one,
@@ -617,6 +639,15 @@ def _exclude_prim(where: str, value: Any, count: int) -> np.ndarray | None:
         raise HitscanError(f"{where}: exclude_prim[{i}] = {int(arr[i])}; expected -1 (none) "
                            "or a triangle id")
     return np.ascontiguousarray(arr, dtype=np.int32)
+
+
+#: The rays of contains(): unit directions along no axis, diagonal or simple ratio.
+_VOTE_DIRECTIONS = np.array([[0.5773502691896258, 0.5848709578424471, 0.5697276591574563],
+                             [-0.6245004513516506, 0.3906250000000000, 0.6763872983288890],
+                             [0.2417917628329560, -0.8849779335412190, 0.3978546342017450],
+                             [-0.3309438200000000, -0.4413751600000000, -0.8340261500000000],
+                             [0.7987456300000000, -0.2131451200000000, -0.5625000000000000]])
+_VOTE_DIRECTIONS /= np.linalg.norm(_VOTE_DIRECTIONS, axis=1, keepdims=True)
 
 
 def _dedup(where: str, dedup: Any) -> bool:

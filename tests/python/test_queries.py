@@ -104,6 +104,9 @@ def test_unsupported_structures_and_bad_arguments(soup):
         scene.closest_points(np.zeros((4, 3)), max_distance=-1)
     with pytest.raises(hitscan.HitscanError, match="finite"):
         scene.distance(np.array([[0, 0, np.nan]]))
+    for bad in (0, 6, True):
+        with pytest.raises(hitscan.HitscanError, match="votes"):
+            scene.contains(np.zeros((2, 3)), votes=bad)
 
 
 def test_invalid_rays_as_misses(soup):

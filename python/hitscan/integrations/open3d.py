@@ -8,9 +8,10 @@ arrays in and out (Open3D tensors are read through .numpy()):
     ans["t_hit"], ans["geometry_ids"], ans["primitive_ids"], ans["primitive_uvs"]
 
 Differences from Open3D: results are numpy arrays; a ray through an edge shared by two
-triangles counts one intersection there; compute_signed_distance and compute_occupancy take
-their side from the pseudo-normal at the closest point (no rays, no nsamples), so they need
-closed meshes and raise HitscanError on others.
+triangles counts one intersection there; compute_signed_distance takes its side from the
+pseudo-normal at the closest point (no rays), compute_occupancy lets nsamples rays vote
+(Scene.contains, 3 when nsamples is 1); both need closed meshes and raise HitscanError on
+others.
 """
 
 from __future__ import annotations
@@ -134,9 +135,11 @@ class RaycastingScene:
 
     def compute_occupancy(self, query_points: Any, nthreads: int = 0,
                           nsamples: int = 1) -> np.ndarray:
-        """1 inside (or on) the closed meshes, 0 outside, as float32."""
+        """1 inside the closed meshes, 0 outside, as float32: an odd count of crossings along
+        most of max(nsamples, 3) rays (at most 5)."""
         shape, p = _point_arrays(query_points)
-        return self.scene.occupancy(p, threads=nthreads or None).reshape(shape)
+        votes = min(max(int(nsamples), 3), 5)
+        return self.scene.occupancy(p, votes=votes, threads=nthreads or None).reshape(shape)
 
 
 def _numpy(x: Any) -> np.ndarray:

@@ -7,12 +7,11 @@
     locations, index_ray, index_tri = mesh.ray.intersects_location(origins, directions)
 
 Every method answers with one native query: all hits in one traversal per ray (not one cast
-per depth with offsets), closest hits, occlusion, and inside tests by the signed distance.
+per depth with offsets), closest hits, occlusion, and inside tests by voting rays.
 Rays that are invalid (NaN, zero directions) miss, as they do in trimesh. Differences from
 trimesh's own intersectors: multiple hits come sorted by ray, then by
 distance (trimesh lists them by depth); a ray through an edge shared by two triangles reports
-one crossing there; contains_points needs a closed mesh (else HitscanError) and counts points
-on the surface as inside.
+one crossing there; contains_points needs a closed mesh (else HitscanError).
 """
 
 from __future__ import annotations
@@ -90,7 +89,7 @@ class RayMeshIntersector:
         return self.scene.occluded(o, d, invalid="miss")
 
     def contains_points(self, points: Any) -> np.ndarray:
-        """(n,) bool: points inside the closed mesh (or on it)."""
+        """(n,) bool: points inside the closed mesh (Scene.contains: three rays vote)."""
         return self.scene.contains(np.asarray(points, dtype=np.float64))
 
 
