@@ -4,6 +4,8 @@
     mesh = hitscan.load("scene.ply")
     scene = hitscan.build(mesh)                 # 8-wide SIMD BVH (bvh8) by default
     hits = scene.intersect(origins, directions)          # hits.t, hits.prim, hits.u, hits.v
+    every = scene.intersect_all(origins, directions)     # CSR: every.offsets, every.t, ...
+    near = scene.closest_points(points)                  # near.point, near.distance, ...
     blocked = scene.occluded(origins, directions, tmax=dist)
     seen = scene.visible(p, q)
     F, stderr = hitscan.view_factors(mesh, groups)      # between groups of triangles
@@ -23,7 +25,8 @@ from .io import load
 
 # The rest is imported when first used, so that `import hitscan` loads the core alone (numpy
 # and the extension): name -> the module that defines it (a subpackage: the name is it).
-_LAZY = {"render": "render", "radiometry": "radiometry", "bench": "bench",
+_LAZY = {"HitList": "surface", "ClosestPoints": "surface",
+         "render": "render", "radiometry": "radiometry", "bench": "bench",
          "camera": "render.camera", "cost_model": "bench.cost_model",
          "solve_radiosity": "radiometry.radiosity", "view_factors": "radiometry.viewfactor",
          "render_timed": "render.renderer", "save_linear": "render.renderer",
@@ -46,7 +49,8 @@ def __dir__():
     return sorted(set(globals()) | set(_LAZY))
 
 
-__all__ = ["HitscanError", "Hits", "Mesh", "Scene", "TraversalCounters", "bench", "build",
+__all__ = ["ClosestPoints", "HitList", "HitscanError", "Hits", "Mesh", "Scene",
+           "TraversalCounters", "bench", "build",
            "camera", "cost_model", "kernels", "load", "load_scene", "presets", "radiometry",
            "render", "render_timed",
            "save_linear", "save_png", "SceneDescription", "solve_radiosity",

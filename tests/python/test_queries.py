@@ -165,7 +165,8 @@ def brute_force_distance(v, f, points):
 def test_closest_points_against_brute_force(soup):
     v, f, _, _ = soup
     rng = np.random.default_rng(9)
-    points = np.concatenate([rng.random((150, 3)) * 1.6 - 0.3, v[:30], (v[f[:20, 0]] + v[f[:20, 1]]) / 2])
+    points = np.concatenate([rng.random((150, 3)) * 1.6 - 0.3, v[:30],
+                             (v[f[:20, 0]] + v[f[:20, 1]]) / 2])
     scene = hitscan.build(v, f)
     c = scene.closest_points(points)
     expected = brute_force_distance(v, f, points.astype(np.float32))
@@ -199,7 +200,8 @@ def test_signed_distance_contains_and_occupancy():
     np.testing.assert_array_equal((sd < 0)[sure], (radius < 1)[sure])
     np.testing.assert_allclose(np.abs(sd), scene.distance(points), rtol=0, atol=0)
     np.testing.assert_array_equal(scene.contains(points)[sure], (radius < 1)[sure])
-    np.testing.assert_array_equal(scene.occupancy(points), scene.contains(points).astype(np.float32))
+    np.testing.assert_array_equal(scene.occupancy(points),
+                                  scene.contains(points).astype(np.float32))
     # Turned inside out it reads the same.
     flipped = hitscan.build(sphere.vertices, sphere.faces[:, ::-1])
     np.testing.assert_array_equal(flipped.signed_distance(points), sd)
