@@ -12,8 +12,10 @@ command -v python3 >/dev/null || need_apt+=(python3)
 dpkg -s libgtest-dev >/dev/null 2>&1 || [ -f /usr/include/gtest/gtest.h ] || need_apt+=(libgtest-dev)
 # Embree 3, for the C++ peer of `hitscan bench --compare embree` (bench/embree3_peer.cpp).
 dpkg -s libembree-dev >/dev/null 2>&1 || [ -f /usr/include/embree3/rtcore.h ] || need_apt+=(libembree-dev)
-# libusb, which Open3D's wheel links (the Open3D adapter's tests compare against it).
-dpkg -s libusb-1.0-0 >/dev/null 2>&1 || need_apt+=(libusb-1.0-0)
+# The system libraries Open3D's wheel links (the Open3D adapter's tests compare against it).
+for lib in libusb-1.0-0 libgl1 libegl1 libx11-6; do
+  dpkg -s "$lib" >/dev/null 2>&1 || need_apt+=("$lib")
+done
 if command -v python3 >/dev/null; then
   python3 -c 'import sysconfig, os, sys; sys.exit(not os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h")))' \
     || need_apt+=(python3-dev)
