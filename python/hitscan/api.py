@@ -16,6 +16,7 @@ import numpy as np
 from . import _core
 from ._core import HitscanError
 from .progress import build_progress
+from .surface import OnSurface
 
 _FACE_DTYPES = (np.int32, np.int64, np.uint32)
 
@@ -267,10 +268,11 @@ class TraversalCounters:
                 ", ".join(f"{k}={v:.2f}/ray" for k, v in m.items()) + ")")
 
 
-class Hits:
+class Hits(OnSurface):
     """Closest-hit results, each an (N,) array: t (inf on a miss), prim (-1 on a miss), u, v.
 
-    Barycentrics: the hit point is (1 - u - v) * v0 + u * v1 + v * v2.
+    Barycentrics: the hit point is (1 - u - v) * v0 + u * v1 + v * v2; points() gives it in
+    float64 from the mesh's vertices and normals() the normal there (NaN for misses).
     counters: a TraversalCounters when the query was made with stats=True, else None.
     """
 
@@ -284,26 +286,6 @@ class Hits:
         self.invalid = np.empty(0, np.int64) if invalid is None else invalid
         self._mesh = mesh
 
-    def _surface(self, where: str) -> Mesh:
-        if self._mesh is None:
-            raise HitscanError(f"Hits.{where}: these hits know no mesh (made by hand or "
-                               "concatenated); use those of Scene.intersect()")
-        return self._mesh
-
-    def points(self) -> np.ndarray:
-        """(N, 3) float64 hit points from the barycentrics and the mesh's vertices (as
-        given, float64 when they were): on the triangle itself, unlike origin + t * direction;
-        NaN for misses."""
-        from .surface import surface_points
-        return surface_points(self._surface("points()"), self.prim, self.u, self.v)
-
-    def normals(self, smooth: bool = False) -> np.ndarray:
-        """(N, 3) float64 unit normals; NaN for misses. smooth=False: the triangle's
-        geometric normal (v1 - v0) x (v2 - v0), on the side its winding gives; smooth=True:
-        Mesh.vertex_normals interpolated at the hit."""
-        from .surface import surface_normals
-        return surface_normals(self._surface("normals()"), self.prim, self.u, self.v, smooth)
-
     @staticmethod
     def concatenate(parts: list[Hits]) -> Hits:
         """One Hits from the results of consecutive batches (counters kept if all have them)."""
@@ -313,7 +295,8 @@ class Hits:
             counters = TraversalCounters(0)
             for f in TraversalCounters.__slots__:
                 setattr(counters, f, np.concatenate([getattr(h.counters, f) for h in parts]))
-        return Hits(**cat, counters=counters)
+        same_mesh = parts and all(h._mesh is parts[0]._mesh for h in parts)
+        return Hits(**cat, counters=counters, mesh=parts[0]._mesh if same_mesh else None)
 
     @property
     def hit(self) -> np.ndarray:

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._core import HitscanError
+
 
 def surface_points(mesh, prim: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """(K, 3) float64: (1 - u - v) v0 + u v1 + v v2 of each triangle prim, from the mesh's
@@ -40,7 +42,32 @@ def surface_normals(mesh, prim: np.ndarray, u: np.ndarray, v: np.ndarray,
     return out
 
 
-class HitList:
+class OnSurface:
+    """What results that name a triangle (prim, -1 for none) and barycentrics (u, v) per
+    entry can say of the surface there. Subclasses keep the mesh in _mesh."""
+
+    __slots__ = ()
+
+    def _surface_mesh(self, where: str):
+        if self._mesh is None:
+            raise HitscanError(f"{type(self).__name__}.{where}: these results know no mesh "
+                               "(made by hand or concatenated); use those of a Scene's query")
+        return self._mesh
+
+    def points(self) -> np.ndarray:
+        """(K, 3) float64 points from the barycentrics and the mesh's vertices (as given,
+        float64 when they were): on the triangle itself; NaN where prim < 0."""
+        return surface_points(self._surface_mesh("points()"), self.prim, self.u, self.v)
+
+    def normals(self, smooth: bool = False) -> np.ndarray:
+        """(K, 3) float64 unit normals; NaN where prim < 0. smooth=False: the triangle's
+        geometric normal (v1 - v0) x (v2 - v0), on the side its winding gives; smooth=True:
+        Mesh.vertex_normals interpolated there."""
+        return surface_normals(self._surface_mesh("normals()"), self.prim, self.u, self.v,
+                               smooth)
+
+
+class HitList(OnSurface):
     """Every hit of every ray (Scene.intersect_all), in CSR form: the hits of ray i are
     entries offsets[i]:offsets[i + 1] of t, prim, u, v, sorted by t, then prim.
 
@@ -73,19 +100,11 @@ class HitList:
         """The slice of t, prim, u, v holding ray i's hits."""
         return slice(int(self.offsets[i]), int(self.offsets[i + 1]))
 
-    def points(self) -> np.ndarray:
-        """(H, 3) float64 hit points, from the barycentrics (on the triangle itself)."""
-        return surface_points(self._mesh, self.prim, self.u, self.v)
-
-    def normals(self, smooth: bool = False) -> np.ndarray:
-        """(H, 3) float64 unit normals at the hits (see Hits.normals)."""
-        return surface_normals(self._mesh, self.prim, self.u, self.v, smooth)
-
     def __repr__(self) -> str:
         return f"hitscan.HitList({len(self)} rays, {len(self.t)} hits)"
 
 
-class ClosestPoints:
+class ClosestPoints(OnSurface):
     """The closest point of the surface to each query point (Scene.closest_points).
 
     point: (N, 3) float32, float64 for meshes far from the origin (Mesh.shift) (NaN where
@@ -101,14 +120,6 @@ class ClosestPoints:
 
     def __len__(self) -> int:
         return len(self.prim)
-
-    def points(self) -> np.ndarray:
-        """(N, 3) float64 closest points, from the barycentrics and the mesh's vertices."""
-        return surface_points(self._mesh, self.prim, self.u, self.v)
-
-    def normals(self, smooth: bool = False) -> np.ndarray:
-        """(N, 3) float64 unit normals of the closest triangles (see Hits.normals)."""
-        return surface_normals(self._mesh, self.prim, self.u, self.v, smooth)
 
     def __repr__(self) -> str:
         return f"hitscan.ClosestPoints({len(self)} points)"

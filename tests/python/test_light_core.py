@@ -26,7 +26,7 @@ BLOCKED_CHILD = textwrap.dedent("""
     # Only the core was imported: no renderer, benchmark or cost model.
     loaded = sorted(m for m in sys.modules if m.startswith("hitscan."))
     assert set(loaded) <= {"hitscan._core", "hitscan._optional", "hitscan.api", "hitscan.io",
-                           "hitscan.progress"}, loaded
+                           "hitscan.progress", "hitscan.surface"}, loaded
     scene = hitscan.build(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float), [[0, 1, 2]])
     hits = scene.intersect([[0.2, 0.2, -1]], [[0, 0, 1]])
     assert hits.prim[0] == 0 and abs(hits.t[0] - 1) < 1e-6
