@@ -100,6 +100,25 @@ void validate_batch(const RayBatchView& rays, const char* where, unsigned thread
   if (error) std::rethrow_exception(error);
 }
 
+// Work items [begin, end) of `grain` over the pool. With an Interrupt, every item checks it
+// first (a thread's range is cut into items even on one thread), and the call throws once
+// stopped.
+template <typename Work>
+void parallel_chunks(std::size_t count, std::size_t grain, const QueryOptions& options,
+                     const char* where, Work work) {
+  if (options.interrupt == nullptr) {
+    ThreadPool::global().parallel_for(count, grain, options.threads, work);
+    return;
+  }
+  const InterruptCheck interrupt(options.interrupt, where);
+  ThreadPool::global().parallel_for(count, grain, options.threads,
+                                    [&](std::size_t begin, std::size_t end) {
+    for (std::size_t b = begin; b < end && !interrupt.stopped(); b += grain)
+      work(b, std::min(end, b + grain));
+  });
+  interrupt.check();
+}
+
 // exclude_prim names a triangle of the mesh or none: any other id is a caller's bug.
 void check_excluded(const RayBatchView& rays, std::size_t triangles, const char* where) {
   if (!rays.exclude_prim) return;
@@ -121,18 +140,7 @@ void run_batch(const Structure& structure, const RayBatchView& rays, const char*
                const QueryOptions& options, Trace trace, std::size_t triangles) {
   validate_batch(rays, where, options.threads);
   check_excluded(rays, triangles, where);
-  const std::size_t grain = structure.ray_grain(rays.count);
-  if (options.interrupt == nullptr) {
-    ThreadPool::global().parallel_for(rays.count, grain, options.threads, trace);
-    return;
-  }
-  const InterruptCheck interrupt(options.interrupt, where);
-  ThreadPool::global().parallel_for(rays.count, grain, options.threads,
-                                    [&](std::size_t begin, std::size_t end) {
-    for (std::size_t b = begin; b < end && !interrupt.stopped(); b += grain)
-      trace(b, std::min(end, b + grain));
-  });
-  interrupt.check();
+  parallel_chunks(rays.count, structure.ray_grain(rays.count), options, where, trace);
 }
 
 }  // namespace
@@ -314,9 +322,7 @@ void Accel::closest_points(const float* points, std::size_t count, float max_dis
   validate_points(points, count, where);
   const PointQueries& pq = impl_->point_queries();
   const double reach2 = double(max_distance) * double(max_distance);
-  const InterruptCheck interrupt(options.interrupt, where);
-  ThreadPool::global().parallel_for(count, 256, options.threads, [&](std::size_t b, std::size_t e) {
-    if (interrupt.stopped()) return;
+  parallel_chunks(count, 256, options, where, [&](std::size_t b, std::size_t e) {
     for (std::size_t i = b; i < e; ++i) {
       const ClosestPoint c = pq.closest(point_at(points, i), reach2);
       const float nan = std::numeric_limits<float>::quiet_NaN();
@@ -330,7 +336,6 @@ void Accel::closest_points(const float* points, std::size_t count, float max_dis
                                     : std::numeric_limits<float>::infinity();
     }
   });
-  interrupt.check();
 }
 
 void Accel::signed_distance(const float* points, std::size_t count, float* out,
@@ -346,16 +351,13 @@ void Accel::signed_distance(const float* points, std::size_t count, float* out,
                     std::to_string(t.non_manifold_edges) + " non-manifold and " +
                     std::to_string(t.misoriented_edges) +
                     " misoriented edges); an inside needs a closed, consistently oriented mesh");
-  const InterruptCheck interrupt(options.interrupt, where);
-  ThreadPool::global().parallel_for(count, 256, options.threads, [&](std::size_t b, std::size_t e) {
-    if (interrupt.stopped()) return;
+  parallel_chunks(count, 256, options, where, [&](std::size_t b, std::size_t e) {
     for (std::size_t i = b; i < e; ++i) {
       const Vec3d p = point_at(points, i);
       const ClosestPoint c = pq.closest(p, std::numeric_limits<double>::infinity());
       out[i] = float(std::sqrt(c.on.distance2)) * float(pq.side(p, c));
     }
   });
-  interrupt.check();
 }
 
 MeshTopology Accel::topology() const { return impl_->point_queries().topology(); }
