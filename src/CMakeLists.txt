@@ -34,6 +34,7 @@ add_library(hitscan STATIC
   query/accel.cpp
   query/all_hits.cpp
   query/point_queries.cpp
+  query/winding_number.cpp
   query/memory_check.cpp
   layouts/gpu_bvh2.cpp
   query/cuda_structure.cpp

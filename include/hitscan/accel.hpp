@@ -123,12 +123,22 @@ class Accel {
   /// BVH of its own (a binned SAH build), whatever the structure.
   void closest_points(const float* points, std::size_t count, float max_distance,
                       const ClosestPointBatchView& out, const QueryOptions& options = {}) const;
-  /// Distance from each point to the surface, negative inside, 0 on it: the side is that of
-  /// the angle-weighted pseudo-normal at the closest point (Baerentzen and Aanaes 2005), exact
-  /// for points near edges and vertices. Throws hitscan::Error (ErrorCode::open_mesh) unless
-  /// topology().closed(); faces pointing inwards (negative volume) are read as outwards.
+  /// Distance from each point to the surface, negative inside, 0 on it. On a closed mesh
+  /// (topology().closed()) the side is that of the angle-weighted pseudo-normal at the closest
+  /// point (Baerentzen and Aanaes 2005), exact for points near edges and vertices; faces
+  /// pointing inwards (negative volume) are read as outwards. On any other mesh a point is
+  /// inside where the magnitude of its winding number (beta = 2) is 1/2 or more.
   void signed_distance(const float* points, std::size_t count, float* out,
                        const QueryOptions& options = {}) const;
+  /// The generalised winding number of the surface at each point (Jacobson et al. 2013): the
+  /// solid angle it covers over 4 pi, signed by the faces' orientation. 1 inside a closed mesh
+  /// whose faces point outwards (-1 inwards), 0 outside, a fraction near holes. A part of the
+  /// mesh farther than beta times its radius counts by a second-order expansion of its
+  /// dipoles (Barill et al. 2018), nearer ones exactly; the error falls as about beta^-3
+  /// (measured worst: 0.006 at 2, 0.001 at 3, 2.5e-4 at 4), the time grows as about
+  /// beta^2.4, and beta = +inf sums every triangle exactly.
+  void winding_number(const float* points, std::size_t count, float* out, float beta = 2.0f,
+                      const QueryOptions& options = {}) const;
   /// Edges and enclosed volume (computed on the first call, with the point queries' tree).
   MeshTopology topology() const;
 

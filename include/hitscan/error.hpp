@@ -19,7 +19,6 @@ enum class ErrorCode {
   io_error,            // an unreadable or non-mesh file
   interrupted,         // stopped through an Interrupt (options.hpp) before it finished
   out_of_memory,       // a build needs more memory than is available
-  open_mesh,           // a query that needs a closed, consistently oriented mesh got another
 };
 
 /// Derives from std::invalid_argument so that bindings map it to ValueError.

@@ -271,6 +271,16 @@ void bind_accel(nb::module_& m) {
             call.run([&] { self.signed_distance(points.data(), n, out.data(), options); });
           },
           nb::arg("points"), nb::arg("out"), nb::arg("threads") = 0)
+      .def(
+          "winding_number",
+          [](const Accel& self, Rows points, Out<float> out, float beta, unsigned threads) {
+            const std::size_t n = points.shape(0);
+            check_out(out, n, "winding_number");
+            PythonCall call("winding_number()");
+            const QueryOptions options{threads, call.interrupt()};
+            call.run([&] { self.winding_number(points.data(), n, out.data(), beta, options); });
+          },
+          nb::arg("points"), nb::arg("out"), nb::arg("beta") = 2.0f, nb::arg("threads") = 0)
       .def("topology", [](const Accel& self) {
         MeshTopology t;
         PythonCall("topology()").run([&] { t = self.topology(); });

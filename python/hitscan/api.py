@@ -519,35 +519,66 @@ class Scene:
         return self.closest_points(points, threads=threads).distance
 
     def signed_distance(self, points: Any, *, threads: int | None = None) -> np.ndarray:
-        """(N,) float32: the distance to the surface, negative inside, 0 on it. The side is
-        that of the angle-weighted pseudo-normal at the closest point (exact near edges and
-        vertices). Needs a closed mesh (Scene.topology()["closed"]): else HitscanError. A
-        mesh whose faces all point inwards is read as pointing outwards."""
+        """(N,) float32: the distance to the surface, negative inside, 0 on it. On a closed
+        mesh (Scene.topology()["closed"]) the side is that of the angle-weighted pseudo-normal
+        at the closest point (exact near edges and vertices), and a mesh whose faces all
+        point inwards is read as pointing outwards. On any other mesh (holes, gaps, overlaps)
+        a point is inside where the magnitude of its winding_number() is 1/2 or more."""
         where = "signed_distance()"
         p = self._points(where, "points", points)
         out = np.empty(len(p), np.float32)
         self._accel.signed_distance(p, out, self._query_threads(where, threads))
         return out
 
-    def contains(self, points: Any, *, votes: int = 3, threads: int | None = None) -> np.ndarray:
-        """(N,) bool: True for points inside the closed mesh. Each point casts `votes` rays
-        (fixed directions, none along an axis or a diagonal) and counts their crossings
-        (count_hits, a shared edge or vertex crossed once); a point is inside when most
-        counts are odd, so that a ray grazing the surface or running along a face does not
-        decide alone. Points on the surface may go either way. Open meshes raise
-        HitscanError: they have no inside (Scene.topology())."""
+    def winding_number(self, points: Any, *, beta: float = 2.0,
+                       threads: int | None = None) -> np.ndarray:
+        """(N,) float32: the generalised winding number of the surface at each point, the
+        solid angle it covers over 4 pi, signed by the faces' orientation: 1 inside a closed
+        mesh whose faces point outwards, 0 outside, a fraction near holes (Jacobson et al.
+        2013). Parts of the mesh farther than beta times their radius count by a
+        second-order dipole expansion (Barill et al. 2018): the error falls as about
+        beta**-3 (worst measured 0.006 at 2, 2.5e-4 at 4) and the time grows as about
+        beta**2.4; beta=inf sums every triangle exactly."""
+        where = "winding_number()"
+        if (isinstance(beta, bool) or not isinstance(beta, numbers.Real)
+                or not float(beta) > 0):
+            raise HitscanError(f"{where}: beta = {beta!r}; expected a number > 0 (or inf)")
+        p = self._points(where, "points", points)
+        out = np.empty(len(p), np.float32)
+        self._accel.winding_number(p, out, float(beta), self._query_threads(where, threads))
+        return out
+
+    def contains(self, points: Any, *, votes: int = 3, method: str = "auto",
+                 threads: int | None = None) -> np.ndarray:
+        """(N,) bool: True for points inside the mesh.
+
+        method="rays" (the default for closed meshes, Scene.topology()["closed"]): each point
+        casts `votes` rays (fixed directions, none along an axis or a diagonal) and counts
+        their crossings (count_hits, a shared edge or vertex crossed once); a point is inside
+        when most counts are odd, so that a ray grazing the surface or running along a face
+        does not decide alone. An open mesh raises HitscanError: it has no parity.
+        method="winding" (the default for other meshes): inside where the magnitude of the
+        winding_number() is 1/2 or more, the robust answer for meshes with holes, gaps or
+        overlaps. Points on the surface may go either way."""
         where = "contains()"
+        if method not in ("auto", "rays", "winding"):
+            raise HitscanError(f"{where}: method = {method!r}; expected 'auto', 'rays' or "
+                               "'winding'")
         if isinstance(votes, bool) or not isinstance(votes, numbers.Integral) or not (
                 1 <= votes <= len(_VOTE_DIRECTIONS)):
             raise HitscanError(f"{where}: votes = {votes!r}; expected an integer in "
                                f"[1, {len(_VOTE_DIRECTIONS)}]")
         topology = self.topology()
+        if method == "auto":
+            method = "rays" if topology["closed"] else "winding"
+        if method == "winding":
+            return np.abs(self.winding_number(points, threads=threads)) >= 0.5
         if not topology["closed"]:
             raise HitscanError(
                 f"{where}: the mesh is not closed ({topology['boundary_edges']} boundary, "
                 f"{topology['non_manifold_edges']} non-manifold and "
-                f"{topology['misoriented_edges']} misoriented edges); an inside needs a "
-                "closed, consistently oriented mesh")
+                f"{topology['misoriented_edges']} misoriented edges); ray parity needs a "
+                "closed, consistently oriented mesh (method='winding' answers any mesh)")
         p = _rows(where, "points", points)
         n = len(p)
         origins = np.repeat(p, votes, axis=0)
@@ -555,10 +586,11 @@ class Scene:
         odd = self.count_hits(origins, directions, threads=threads).reshape(n, votes) % 2
         return odd.sum(axis=1) * 2 > votes
 
-    def occupancy(self, points: Any, *, votes: int = 3,
+    def occupancy(self, points: Any, *, votes: int = 3, method: str = "auto",
                   threads: int | None = None) -> np.ndarray:
-        """(N,) float32: 1 inside the closed mesh, 0 outside (contains as numbers)."""
-        return self.contains(points, votes=votes, threads=threads).astype(np.float32)
+        """(N,) float32: 1 inside the mesh, 0 outside (contains() as numbers)."""
+        return self.contains(points, votes=votes, method=method,
+                             threads=threads).astype(np.float32)
 
     def topology(self) -> dict:
         """The mesh's edges as the point queries see them (vertices at one position are one,

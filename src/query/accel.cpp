@@ -343,20 +343,28 @@ void Accel::signed_distance(const float* points, std::size_t count, float* out,
   const char* where = "signed_distance()";
   validate_points(points, count, where);
   const PointQueries& pq = impl_->point_queries();
-  const MeshTopology& t = pq.topology();
-  if (!t.closed())
-    throw Error(ErrorCode::open_mesh,
-                std::string(where) + ": the mesh is not closed (" +
-                    std::to_string(t.boundary_edges) + " boundary, " +
-                    std::to_string(t.non_manifold_edges) + " non-manifold and " +
-                    std::to_string(t.misoriented_edges) +
-                    " misoriented edges); an inside needs a closed, consistently oriented mesh");
+  const bool closed = pq.topology().closed();
   parallel_chunks(count, 256, options, where, [&](std::size_t b, std::size_t e) {
     for (std::size_t i = b; i < e; ++i) {
       const Vec3d p = point_at(points, i);
       const ClosestPoint c = pq.closest(p, std::numeric_limits<double>::infinity());
-      out[i] = float(std::sqrt(c.on.distance2)) * float(pq.side(p, c));
+      const float distance = float(std::sqrt(c.on.distance2));
+      if (closed) out[i] = distance * float(pq.side(p, c));
+      else out[i] = std::abs(pq.winding_number(p, 2.0)) >= 0.5 ? -distance : distance;
     }
+  });
+}
+
+void Accel::winding_number(const float* points, std::size_t count, float* out, float beta,
+                           const QueryOptions& options) const {
+  const char* where = "winding_number()";
+  if (!(beta > 0.0f))
+    throw Error(ErrorCode::invalid_option, std::string(where) + ": beta = " + format_number(beta) +
+                                               "; expected a number > 0 (or +inf)");
+  validate_points(points, count, where);
+  const PointQueries& pq = impl_->point_queries();
+  parallel_chunks(count, 256, options, where, [&](std::size_t b, std::size_t e) {
+    for (std::size_t i = b; i < e; ++i) out[i] = float(pq.winding_number(point_at(points, i), beta));
   });
 }
 

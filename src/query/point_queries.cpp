@@ -53,6 +53,7 @@ PointQueries::PointQueries(const Mesh& mesh, ThreadPool& pool) : mesh_(mesh) {
   BuildOptions options;
   options.max_leaf_size = 4;
   tree_ = build_bvh2("bvh2.binned", mesh, options, pool);
+  winding_.emplace(mesh, tree_);
 
   const auto verts = mesh.vertices();
   const auto faces = mesh.faces();

@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <unordered_map>
 #include <vector>
 
@@ -13,6 +14,7 @@
 #include "hitscan/accel.hpp"
 #include "layouts/bvh2.hpp"
 #include "parallel/thread_pool.hpp"
+#include "query/winding_number.hpp"
 
 namespace hitscan {
 
@@ -33,6 +35,9 @@ class PointQueries {
   /// +1 when p lies outside the closed mesh as seen from its closest point c, -1 inside, 0 on
   /// the surface: the side of the pseudo-normal of the feature c lies on.
   int side(Vec3d p, const ClosestPoint& c) const;
+  /// The generalised winding number at p (1 inside a closed outward mesh, 0 outside); see
+  /// WindingNumbers::at for beta.
+  double winding_number(Vec3d p, double beta) const { return winding_->at(p, beta); }
   const MeshTopology& topology() const { return topology_; }
 
  private:
@@ -46,6 +51,7 @@ class PointQueries {
   std::unordered_map<std::uint64_t, Vec3d> edge_normal_;  // by welded ends, sum of face normals
   MeshTopology topology_;
   double orientation_ = 1;  // -1 when the faces point inwards (negative volume)
+  std::optional<WindingNumbers> winding_;  // over tree_, set once it is built
 };
 
 }  // namespace hitscan

@@ -14,6 +14,7 @@
 #include "geometry/vec.hpp"
 #include "hitscan/accel.hpp"
 #include "hitscan/error.hpp"
+#include "query/winding_number.hpp"
 #include "scenes.hpp"
 
 namespace hitscan::test {
@@ -200,24 +201,111 @@ TEST(SignedDistance, SideOfClosedMeshesAtEdgesAndVertices) {
   }
 }
 
-TEST(SignedDistance, OpenMeshesAreRefused) {
-  const Scene closed = closed_cube(3);
+/// The closed mesh without every `step`-th face: holes, boundary edges, no inside.
+Scene with_holes(const Scene& closed, std::size_t step) {
   Scene open;
-  open.name = "cube without a face";
-  for (std::size_t f = 1; f < closed.face_count(); ++f)
-    open.add_triangle(closed.corner(f, 0), closed.corner(f, 1), closed.corner(f, 2));
-  const Accel accel = Accel::build(open.mesh(), {"bvh8"});
-  EXPECT_EQ(accel.topology().boundary_edges, 3u);
-  EXPECT_FALSE(accel.topology().closed());
-  const float p[3] = {0, 0, 0};
-  float out = 7;
-  try {
-    accel.signed_distance(p, 1, &out);
-    FAIL() << "signed distance of an open mesh";
-  } catch (const Error& e) {
-    EXPECT_EQ(e.code(), ErrorCode::open_mesh);
-    EXPECT_NE(std::string(e.what()).find("3 boundary"), std::string::npos) << e.what();
+  open.name = closed.name + " with holes";
+  for (std::size_t f = 0; f < closed.face_count(); ++f)
+    if (f % step != 0) open.add_triangle(closed.corner(f, 0), closed.corner(f, 1), closed.corner(f, 2));
+  return open;
+}
+
+/// The exact sum of every triangle's solid angle, over 4 pi.
+std::vector<double> exact_winding_numbers(const Scene& scene, const std::vector<float>& pts) {
+  const Mesh mesh = scene.mesh();
+  std::vector<double> w(pts.size() / 3, 0.0);
+  for (std::size_t i = 0; i < w.size(); ++i) {
+    const Vec3d p{pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]};
+    for (std::size_t f = 0; f < scene.face_count(); ++f)
+      if (!mesh.is_degenerate(f))
+        w[i] += solid_angle(to_double(scene.corner(f, 0)) - p, to_double(scene.corner(f, 1)) - p,
+                            to_double(scene.corner(f, 2)) - p);
+    w[i] /= 4 * 3.14159265358979323846;
   }
+  return w;
+}
+
+TEST(SolidAngle, OfACubeFaceFromTheCentre) {
+  // Half of a face of the cube [-1, 1]^3 covers a twelfth of the sphere around its centre.
+  const Vec3d a{-1, -1, 1}, b{1, -1, 1}, c{1, 1, 1};
+  EXPECT_NEAR(solid_angle(a, b, c), 4 * 3.14159265358979323846 / 12, 1e-14);
+  EXPECT_NEAR(solid_angle(a, c, b), -4 * 3.14159265358979323846 / 12, 1e-14);
+  EXPECT_EQ(solid_angle(a, b, a + b), 0.0);  // the viewpoint lies in the triangle's plane
+  EXPECT_EQ(solid_angle({0, 0, 0}, b, c), 0.0);  // or at a corner
+}
+
+TEST(WindingNumber, ConvergesToTheExactSum) {
+  for (const Scene& scene : {random_soup(3000, 11), with_holes(closed_sphere(12), 7),
+                             with_degenerates(500, 3), closed_cube(6)}) {
+    SCOPED_TRACE(scene.name);
+    const std::vector<float> pts = query_points(scene, 400, 9);
+    const std::size_t n = pts.size() / 3;
+    const std::vector<double> exact = exact_winding_numbers(scene, pts);
+    const Accel accel = Accel::build(scene.mesh(), {"bvh8"});
+    // beta = inf: every triangle exactly, the sum itself; then the expansion's error, which
+    // falls as beta^-3 (a first-order expansion gives 0.01 at beta = 4 on these scenes).
+    for (const auto [beta, tolerance] : {std::pair{std::numeric_limits<float>::infinity(), 1e-6},
+                                         std::pair{2.0f, 1e-2}, std::pair{4.0f, 5e-4}}) {
+      std::vector<float> w(n);
+      accel.winding_number(pts.data(), n, w.data(), beta);
+      double worst = 0;
+      for (std::size_t i = 0; i < n; ++i) worst = std::max(worst, std::abs(w[i] - exact[i]));
+      EXPECT_LT(worst, tolerance) << "beta " << beta;
+    }
+  }
+}
+
+TEST(WindingNumber, OneInsideZeroOutsideMinusOneInsideOut) {
+  const Scene sphere = closed_sphere(8);
+  Rng rng(21);
+  std::vector<float> pts;
+  for (int i = 0; i < 300; ++i) {
+    const Vec3f p = rng.unit_vector() * (i % 2 ? rng.uniform(0, 0.9f) : rng.uniform(1.1f, 5));
+    pts.insert(pts.end(), {p.x, p.y, p.z});
+  }
+  for (const bool flip : {false, true}) {
+    const Scene scene = unwelded(sphere, flip);
+    SCOPED_TRACE(scene.name);
+    const Accel accel = Accel::build(scene.mesh(), {"bvh2.binned"});
+    std::vector<float> w(pts.size() / 3);
+    accel.winding_number(pts.data(), w.size(), w.data());
+    for (std::size_t i = 0; i < w.size(); ++i)
+      ASSERT_NEAR(w[i], i % 2 ? (flip ? -1.0 : 1.0) : 0.0, 1e-2) << "point " << i;
+  }
+}
+
+TEST(SignedDistance, OpenMeshesTakeTheSideOfTheWindingNumber) {
+  const Scene scene = with_holes(closed_sphere(8), 25);
+  const Accel accel = Accel::build(scene.mesh(), {"bvh8"});
+  EXPECT_GT(accel.topology().boundary_edges, 0u);
+  EXPECT_FALSE(accel.topology().closed());
+  Rng rng(4);
+  std::vector<float> pts;
+  std::vector<int> expected;
+  for (int i = 0; i < 400; ++i) {
+    const bool inside = i % 2;
+    const Vec3f p = rng.unit_vector() * (inside ? rng.uniform(0, 0.8f) : rng.uniform(1.2f, 4));
+    pts.insert(pts.end(), {p.x, p.y, p.z});
+    expected.push_back(inside ? -1 : 1);
+  }
+  std::vector<float> sd(expected.size()), w(expected.size());
+  accel.signed_distance(pts.data(), sd.size(), sd.data());
+  accel.winding_number(pts.data(), w.size(), w.data());
+  const Closest c = closest_points(accel, pts);
+  for (std::size_t i = 0; i < expected.size(); ++i) {
+    ASSERT_EQ(sd[i] > 0 ? 1 : -1, expected[i]) << "point " << i << ", winding number " << w[i];
+    ASSERT_EQ(std::abs(sd[i]), c.distance[i]) << "point " << i;
+  }
+}
+
+TEST(WindingNumber, RefusesNonFinitePointsAndBadBeta) {
+  const Accel accel = Accel::build(closed_cube(2).mesh(), {"bvh8"});
+  const float bad[3] = {0, std::numeric_limits<float>::infinity(), 0};
+  float out = 7;
+  EXPECT_THROW(accel.winding_number(bad, 1, &out), Error);
+  const float good[3] = {0, 0, 0};
+  EXPECT_THROW(accel.winding_number(good, 1, &out, 0.0f), Error);
+  EXPECT_THROW(accel.winding_number(good, 1, &out, std::nanf("")), Error);
   EXPECT_EQ(out, 7);
 }
 

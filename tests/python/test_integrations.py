@@ -125,8 +125,9 @@ def test_trimesh_contains_and_drop_in():
     sphere.apply_translation([0, 0, 1])
     z1 = sphere.ray.intersects_location(o, d, multiple_hits=False)[0][0, 2]
     assert z1 == pytest.approx(z0 + 1, abs=1e-5)
-    with pytest.raises(hitscan.HitscanError, match="not closed"):
-        RayMeshIntersector(soup_mesh()).contains_points(p)
+    # A soup has no parity: the winding number answers.
+    soup = RayMeshIntersector(soup_mesh())
+    np.testing.assert_array_equal(soup.contains_points(p), soup.scene.contains(p, method="winding"))
 
 
 # ---- Open3D ---------------------------------------------------------------------------
@@ -199,8 +200,9 @@ def test_open3d_points(mesh):
                                theirs.compute_distance(o3d.core.Tensor(p)).numpy(),
                                rtol=1e-4, atol=1e-6 * mesh.scale)
     if not ours.scene.topology()["closed"]:
-        with pytest.raises(hitscan.HitscanError, match="not closed"):
-            ours.compute_signed_distance(p)
+        # Open3D's side comes from ray votes, ours from the winding number: the distances agree.
+        np.testing.assert_allclose(np.abs(ours.compute_signed_distance(p)), ours.compute_distance(p),
+                                   rtol=0, atol=0)
         return
     sd_a = ours.compute_signed_distance(p)
     sd_b = theirs.compute_signed_distance(o3d.core.Tensor(p), nsamples=5).numpy()
@@ -209,3 +211,23 @@ def test_open3d_points(mesh):
     np.testing.assert_allclose(np.abs(sd_a), np.abs(sd_b), rtol=1e-4, atol=1e-6 * mesh.scale)
     occ_b = theirs.compute_occupancy(o3d.core.Tensor(p), nsamples=5).numpy()
     np.testing.assert_array_equal(ours.compute_occupancy(p)[sure], occ_b[sure])
+
+
+# ---- libigl ---------------------------------------------------------------------------
+
+def test_winding_numbers_agree_with_libigl(mesh):
+    """Against Barill et al.'s own fast winding numbers: two approximations of one sum, each
+    within its error (< 1e-2) of the exact one."""
+    igl = pytest.importorskip("igl")
+    rng = np.random.default_rng(8)
+    lo, hi = mesh.bounds
+    p = lo + (rng.random((3000, 3)) * 1.4 - 0.2) * (hi - lo)
+    scene = hitscan.build(mesh)
+    ours = scene.winding_number(p)
+    theirs = igl.fast_winding_number(np.asarray(mesh.vertices, np.float64),
+                                     np.asarray(mesh.faces, np.int64), p)
+    assert np.abs(ours - theirs).max() < 2e-2
+    # Closed meshes: 1 inside, 0 outside, by both.
+    if scene.topology()["closed"]:
+        inside = np.abs(theirs - 1) < 0.1
+        assert (np.abs(ours[inside] - 1) < 2e-2).all()

@@ -205,12 +205,34 @@ def test_signed_distance_contains_and_occupancy():
     # Turned inside out it reads the same.
     flipped = hitscan.build(sphere.vertices, sphere.faces[:, ::-1])
     np.testing.assert_array_equal(flipped.signed_distance(points), sd)
-    # An open mesh has no inside.
+    # A mesh with a hole has no parity, but a winding number: 1 inside, 0 outside, except
+    # near the hole.
     open_scene = hitscan.build(sphere.vertices, sphere.faces[1:])
     assert not open_scene.topology()["closed"]
     assert open_scene.topology()["boundary_edges"] == 3
     with pytest.raises(hitscan.HitscanError, match="not closed"):
-        open_scene.contains(points)
+        open_scene.contains(points, method="rays")
+    hole = sphere.triangles_center[0]
+    far_from_hole = sure & (np.linalg.norm(points - hole, axis=1) > 0.5)
+    np.testing.assert_array_equal(open_scene.contains(points)[far_from_hole],
+                                  (radius < 1)[far_from_hole])
+    osd = open_scene.signed_distance(points)
+    np.testing.assert_array_equal((osd < 0)[far_from_hole], (radius < 1)[far_from_hole])
+    np.testing.assert_allclose(np.abs(osd), open_scene.distance(points), rtol=0, atol=0)
+    # The closed sphere's winding number is 1 inside, 0 outside; -1 turned inside out.
+    w = scene.winding_number(points)
+    np.testing.assert_allclose(w[sure], (radius < 1)[sure], atol=1e-2)
+    np.testing.assert_allclose(flipped.winding_number(points)[sure], -1.0 * (radius < 1)[sure],
+                               atol=1e-2)
+    exact = scene.winding_number(points, beta=np.inf)
+    assert np.abs(exact[sure] - (radius < 1)[sure]).max() < 1e-5
+    assert np.abs(exact - w).max() < 1e-2
+    np.testing.assert_array_equal(scene.contains(points, method="winding")[sure], (radius < 1)[sure])
+    for bad in (0, -1.0, np.nan, "2", True):
+        with pytest.raises(hitscan.HitscanError, match="beta"):
+            scene.winding_number(points, beta=bad)
+    with pytest.raises(hitscan.HitscanError, match="method"):
+        scene.contains(points, method="parity")
 
 
 class _OnlyDlpack:

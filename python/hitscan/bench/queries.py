@@ -1,6 +1,7 @@
 """The queries beyond the closest hit, timed side by side with the same calls through trimesh
-(its embreex backend) and Open3D's RaycastingScene: first hit, any hit, every hit, hit
-counts, closest points, signed distance and inside tests, on the same rays and points.
+(its embreex backend), Open3D's RaycastingScene and libigl (winding numbers): first hit, any
+hit, every hit, hit counts, closest points, signed distance, inside tests and winding
+numbers, on the same rays and points.
 
 Rays start at random points of the scene's box and point in random directions, so that in
 the buildings most hit (the share is printed); query points are uniform in the box grown by a
@@ -28,6 +29,7 @@ QUERIES = {
     "closest": "closest point",
     "signed": "signed distance",
     "contains": "inside test",
+    "winding": "winding number",
 }
 
 
@@ -66,11 +68,20 @@ def _open3d_calls(o3d, mesh, o, d, p, closed: bool) -> dict:
              "any": lambda: scene.test_occlusions(rays),
              "all": lambda: scene.list_intersections(rays),
              "count": lambda: scene.count_intersections(rays),
-             "closest": lambda: scene.compute_closest_points(pts)}
-    if closed:
-        calls["signed"] = lambda: scene.compute_signed_distance(pts)
-        calls["contains"] = lambda: scene.compute_occupancy(pts)
+             "closest": lambda: scene.compute_closest_points(pts),
+             # On open meshes Open3D takes the side from ray votes, hitscan from the winding
+             # number: the same call, different rules.
+             "signed": lambda: scene.compute_signed_distance(pts),
+             "contains": lambda: scene.compute_occupancy(pts)}
     return calls
+
+
+def _libigl_calls(igl, mesh, p) -> dict:
+    v = np.asarray(mesh.vertices, np.float64)
+    f = np.asarray(mesh.faces, np.int64)
+    q = p.astype(np.float64)
+    # Barill et al.'s own implementation (its default accuracy, beta = 2, as hitscan's)
+    return {"winding": lambda: igl.fast_winding_number(v, f, q)}
 
 
 def _hitscan_calls(scene, o, d, p, closed: bool) -> dict:
@@ -78,17 +89,21 @@ def _hitscan_calls(scene, o, d, p, closed: bool) -> dict:
              "any": lambda: scene.occluded(o, d),
              "all": lambda: scene.intersect_all(o, d),
              "count": lambda: scene.count_hits(o, d),
-             "closest": lambda: scene.closest_points(p)}
-    if closed:
-        calls["signed"] = lambda: scene.signed_distance(p)
-        calls["contains"] = lambda: scene.contains(p)
+             "closest": lambda: scene.closest_points(p),
+             "signed": lambda: scene.signed_distance(p),
+             "contains": lambda: scene.contains(p),
+             "winding": lambda: scene.winding_number(p)}
     return calls
 
 
 def run_queries_bench(mesh, rays: int = 1_000_000, points: int = 1_000_000, repeat: int = 3,
-                      name: str = "scene") -> dict:
-    """Times every query through hitscan, trimesh (embreex) and Open3D: {"rows": [...],
-    "not_measured": {...}, ...}; rows hold peer, query, seconds and Mrays (or Mpoints) per s."""
+                      name: str = "scene", queries: Any = None) -> dict:
+    """Times every query (or those named in `queries`, keys of QUERIES) through hitscan,
+    trimesh (embreex), Open3D and libigl: {"rows": [...], "not_measured": {...}, ...}; rows
+    hold peer, query, seconds and Mrays (or Mpoints) per s."""
+    unknown = set(queries or ()) - set(QUERIES)
+    if unknown:
+        raise ValueError(f"unknown queries {sorted(unknown)}; expected some of {list(QUERIES)}")
     o, d, p = sample(mesh, rays, points)
     start = time.perf_counter()
     scene = build(mesh)
@@ -112,11 +127,18 @@ def run_queries_bench(mesh, rays: int = 1_000_000, points: int = 1_000_000, repe
         build_seconds["open3d"] = time.perf_counter() - start  # its BVH is built lazily
     except (ImportError, OSError) as exc:
         skipped["open3d"] = f"open3d not importable ({exc})"
+    try:
+        import igl
+        calls["libigl"] = _libigl_calls(igl, mesh, p)
+    except ImportError as exc:
+        skipped["libigl"] = f"libigl not importable ({exc}; pip install libigl)"
     rows = []
     for peer, peer_calls in calls.items():
         for query, fn in peer_calls.items():
+            if queries and query not in queries:
+                continue
             seconds = _median_seconds(fn, repeat)
-            count = points if query in ("closest", "signed", "contains") else rays
+            count = points if query in ("closest", "signed", "contains", "winding") else rays
             rows.append({"peer": peer, "query": query, "seconds": seconds,
                          "million_per_second": count / seconds / 1e6})
     return {"scene": name, "triangles": int(len(mesh.faces)), "rays": rays, "points": points,
@@ -129,27 +151,30 @@ def run_queries_bench(mesh, rays: int = 1_000_000, points: int = 1_000_000, repe
 
 def format_queries(result: dict) -> str:
     """The result as a table: one row per query, seconds per peer, and hitscan's speed-up."""
-    peers = ["hitscan", "trimesh", "open3d"]
+    peers = ["hitscan", "trimesh", "open3d", "libigl"]
     cell = {(r["peer"], r["query"]): r["seconds"] for r in result["rows"]}
     lines = [f"{result['scene']}: {result['triangles']:,} triangles, {result['rays']:,} rays "
              f"({result['ray_hit_share']:.0%} hit, {result['hits_per_ray']:.2f} hits per ray), "
              f"{result['points']:,} points, {result['threads']} threads, median of "
              f"{result['repeat']}; mesh {'closed' if result['closed'] else 'open'}",
              f"{'query':<26}" + "".join(f"{p + ' s':>12}" for p in peers) +
-             f"{'vs trimesh':>12}{'vs open3d':>12}"]
+             "".join(f"{'vs ' + p:>12}" for p in peers[1:])]
     for q, label in QUERIES.items():
         if ("hitscan", q) not in cell:
             continue
         ours = cell[("hitscan", q)]
         row = f"{label:<26}" + "".join(
             f"{cell[(p, q)]:>12.3f}" if (p, q) in cell else f"{'-':>12}" for p in peers)
-        for p in ("trimesh", "open3d"):
+        for p in peers[1:]:
             row += f"{cell[(p, q)] / ours:>11.2f}x" if (p, q) in cell else f"{'-':>12}"
         lines.append(row)
     for peer, why in result["not_measured"].items():
         lines.append(f"{peer}: not measured ({why})")
     lines.append("trimesh counts hits by its multiple-hit cast (one cast per depth); a '-' is "
-                 "a call the peer lacks or that needs a closed mesh.")
+                 "a call the peer lacks (trimesh's inside test: closed meshes only).")
+    if not result["closed"]:
+        lines.append("open mesh: hitscan's signed distance and inside test follow the winding "
+                     "number, Open3D's vote by rays.")
     return "\n".join(lines)
 
 
@@ -165,10 +190,13 @@ def main(argv: Any = None) -> int:
     parser.add_argument("--rays", type=int, default=1_000_000)
     parser.add_argument("--points", type=int, default=1_000_000)
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--queries", help="comma-separated subset of: " + ",".join(QUERIES))
     parser.add_argument("--json", type=Path, help="also write the result here")
     args = parser.parse_args(argv)
     mesh = load(args.scene)
-    result = run_queries_bench(mesh, args.rays, args.points, args.repeat, Path(args.scene).stem)
+    queries = args.queries.split(",") if args.queries else None
+    result = run_queries_bench(mesh, args.rays, args.points, args.repeat, Path(args.scene).stem,
+                               queries)
     print(format_queries(result))
     if args.json:
         args.json.write_text(json.dumps(result, indent=1))

@@ -8,10 +8,11 @@ arrays in and out (Open3D tensors are read through .numpy()):
     ans["t_hit"], ans["geometry_ids"], ans["primitive_ids"], ans["primitive_uvs"]
 
 Differences from Open3D: results are numpy arrays; a ray through an edge shared by two
-triangles counts one intersection there; compute_signed_distance takes its side from the
-pseudo-normal at the closest point (no rays), compute_occupancy lets nsamples rays vote
-(Scene.contains, 3 when nsamples is 1); both need closed meshes and raise HitscanError on
-others.
+triangles counts one intersection there; on closed meshes compute_signed_distance takes its
+side from the pseudo-normal at the closest point (no rays) and compute_occupancy lets
+nsamples rays vote (Scene.contains, 3 when nsamples is 1); on other meshes both take it from
+the winding number (inside where its magnitude is 1/2 or more), where Open3D's ray votes
+depend on the directions drawn.
 """
 
 from __future__ import annotations
@@ -128,15 +129,15 @@ class RaycastingScene:
 
     def compute_signed_distance(self, query_points: Any, nthreads: int = 0,
                                 nsamples: int = 1) -> np.ndarray:
-        """Negative inside; needs closed meshes. nsamples is accepted and unused: the side
-        comes from the pseudo-normal at the closest point."""
+        """Negative inside. nsamples is accepted and unused: the side comes from the
+        pseudo-normal at the closest point (closed meshes) or the winding number (others)."""
         shape, p = _point_arrays(query_points)
         return self.scene.signed_distance(p, threads=nthreads or None).reshape(shape)
 
     def compute_occupancy(self, query_points: Any, nthreads: int = 0,
                           nsamples: int = 1) -> np.ndarray:
-        """1 inside the closed meshes, 0 outside, as float32: an odd count of crossings along
-        most of max(nsamples, 3) rays (at most 5)."""
+        """1 inside, 0 outside, as float32: on closed meshes an odd count of crossings along
+        most of max(nsamples, 3) rays (at most 5), on others the winding number."""
         shape, p = _point_arrays(query_points)
         votes = min(max(int(nsamples), 3), 5)
         return self.scene.occupancy(p, votes=votes, threads=nthreads or None).reshape(shape)

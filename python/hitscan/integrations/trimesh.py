@@ -89,7 +89,8 @@ class RayMeshIntersector:
         return self.scene.occluded(o, d, invalid="miss")
 
     def contains_points(self, points: Any) -> np.ndarray:
-        """(n,) bool: points inside the closed mesh (Scene.contains: three rays vote)."""
+        """(n,) bool: points inside the mesh (Scene.contains: three rays vote on closed
+        meshes, the winding number decides on others)."""
         return self.scene.contains(np.asarray(points, dtype=np.float64))
 
 
