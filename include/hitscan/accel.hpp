@@ -135,7 +135,7 @@ class Accel {
   /// whose faces point outwards (-1 inwards), 0 outside, a fraction near holes. A part of the
   /// mesh farther than beta times its radius counts by a second-order expansion of its
   /// dipoles (Barill et al. 2018), nearer ones exactly; the error falls as about beta^-3
-  /// (measured worst: 0.006 at 2, 0.001 at 3, 2.5e-4 at 4), the time grows as about
+  /// (worst on the bunny: 0.005 at 2, 0.001 at 3, 2.4e-4 at 4), the time grows as about
   /// beta^2.4, and beta = +inf sums every triangle exactly.
   void winding_number(const float* points, std::size_t count, float* out, float beta = 2.0f,
                       const QueryOptions& options = {}) const;

@@ -537,8 +537,8 @@ class Scene:
         mesh whose faces point outwards, 0 outside, a fraction near holes (Jacobson et al.
         2013). Parts of the mesh farther than beta times their radius count by a
         second-order dipole expansion (Barill et al. 2018): the error falls as about
-        beta**-3 (worst measured 0.006 at 2, 2.5e-4 at 4) and the time grows as about
-        beta**2.4; beta=inf sums every triangle exactly."""
+        beta**-3 (worst on the bunny: 0.005 at 2, 2.4e-4 at 4) and the time grows as
+        about beta**2.4; beta=inf sums every triangle exactly."""
         where = "winding_number()"
         if (isinstance(beta, bool) or not isinstance(beta, numbers.Real)
                 or not float(beta) > 0):

@@ -68,8 +68,7 @@ WindingNumbers::WindingNumbers(const Mesh& mesh, const Bvh2& tree)
       const std::size_t children[2] = {i + 1, n.index};
       area[i] = area[children[0]] + area[children[1]];
       Vec3d weighted;
-      for (std::size_t child : children)
-        weighted = weighted + moments_[child].centre * area[child];
+      for (std::size_t child : children) weighted = weighted + moments_[child].centre * area[child];
       m.centre = area[i] > 0 ? weighted * (1.0 / area[i]) : to_double(n.box.centroid());
       // Each child's moments moved from its centre to the parent's, by t: q -> q + t.
       for (std::size_t child : children) {
@@ -83,9 +82,9 @@ WindingNumbers::WindingNumbers(const Mesh& mesh, const Bvh2& tree)
           for (int k2 = 0; k2 < 3; ++k2) {
             m.spread[3 * j + k2] += cm.spread[3 * j + k2] + nv[j] * tv[k2];
             for (int l = k2; l < 3; ++l)
-              m.second[6 * j + sym[k2][l]] += cm.second[6 * j + sym[k2][l]] +
-                                              cm.spread[3 * j + k2] * tv[l] +
-                                              cm.spread[3 * j + l] * tv[k2] + nv[j] * tv[k2] * tv[l];
+              m.second[6 * j + sym[k2][l]] +=
+                  cm.second[6 * j + sym[k2][l]] + cm.spread[3 * j + k2] * tv[l] +
+                  cm.spread[3 * j + l] * tv[k2] + nv[j] * tv[k2] * tv[l];
           }
       }
     }

@@ -48,7 +48,7 @@ class WindingNumbers {
   static double far_field(const Moments& m, Vec3d d);
 
   const Bvh2& tree_;
-  std::vector<Moments> moments_;    // per node of tree_
+  std::vector<Moments> moments_;     // per node of tree_
   std::vector<Triangle> triangles_;  // leaf by leaf, in double: the exact sums read them in order
 };
 

@@ -206,7 +206,8 @@ Scene with_holes(const Scene& closed, std::size_t step) {
   Scene open;
   open.name = closed.name + " with holes";
   for (std::size_t f = 0; f < closed.face_count(); ++f)
-    if (f % step != 0) open.add_triangle(closed.corner(f, 0), closed.corner(f, 1), closed.corner(f, 2));
+    if (f % step != 0)
+      open.add_triangle(closed.corner(f, 0), closed.corner(f, 1), closed.corner(f, 2));
   return open;
 }
 

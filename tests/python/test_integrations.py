@@ -201,8 +201,8 @@ def test_open3d_points(mesh):
                                rtol=1e-4, atol=1e-6 * mesh.scale)
     if not ours.scene.topology()["closed"]:
         # Open3D's side comes from ray votes, ours from the winding number: the distances agree.
-        np.testing.assert_allclose(np.abs(ours.compute_signed_distance(p)), ours.compute_distance(p),
-                                   rtol=0, atol=0)
+        np.testing.assert_allclose(np.abs(ours.compute_signed_distance(p)),
+                                   ours.compute_distance(p), rtol=0, atol=0)
         return
     sd_a = ours.compute_signed_distance(p)
     sd_b = theirs.compute_signed_distance(o3d.core.Tensor(p), nsamples=5).numpy()

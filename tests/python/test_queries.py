@@ -227,7 +227,8 @@ def test_signed_distance_contains_and_occupancy():
     exact = scene.winding_number(points, beta=np.inf)
     assert np.abs(exact[sure] - (radius < 1)[sure]).max() < 1e-5
     assert np.abs(exact - w).max() < 1e-2
-    np.testing.assert_array_equal(scene.contains(points, method="winding")[sure], (radius < 1)[sure])
+    np.testing.assert_array_equal(scene.contains(points, method="winding")[sure],
+                                  (radius < 1)[sure])
     for bad in (0, -1.0, np.nan, "2", True):
         with pytest.raises(hitscan.HitscanError, match="beta"):
             scene.winding_number(points, beta=bad)
