@@ -13,6 +13,7 @@ add_library(hitscan STATIC
   layouts/kdtree.cpp
   builders/kdtree_sah.cpp
   query/kdtree_structure.cpp
+  optimize/refit.cpp
   optimize/reinsertion.cpp
   layouts/octree.cpp
   builders/octree.cpp

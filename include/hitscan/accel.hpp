@@ -38,6 +38,28 @@ struct AccelStats {
   std::vector<std::size_t> leaf_size_histogram;  // [k] = number of leaves with k triangles
   /// Structure-specific figures, by name.
   std::map<std::string, double> extra;
+
+  /// Since the last build (Accel::update refits between builds): sah_cost above is the tree's
+  /// cost now, build_sah_cost its cost when built, refits how many refits since. sah_growth
+  /// is their ratio per unit of surface (each cost times the scene box's area over the
+  /// triangles' total area): 1 after a build, unchanged by rigid motion and uniform scaling,
+  /// above 1 as refitted leaves' triangles part (the cost relative to the box alone falls as
+  /// parts fly apart and the box grows).
+  double build_sah_cost = 0;
+  double sah_growth = 1;
+  std::size_t refits = 0;
+};
+
+/// What one Accel::update did (costs as in AccelStats).
+struct UpdateReport {
+  bool refitted = false;  // the tree's boxes were refitted to the new vertices
+  bool rebuilt = false;   // rebuilt (after a refit where Rebuild::automatic found it degraded)
+  double refit_sah_cost = 0;    // the SAH cost after the refit (0 when none)
+  double refit_sah_growth = 0;  // and its growth since the build, per unit of surface
+  double sah_cost = 0;          // the SAH cost now
+  double build_sah_cost = 0;    // the SAH cost of the tree when it was last built
+  double sah_growth = 1;        // sah_cost against build_sah_cost per unit of surface
+  double seconds = 0;           // wall time of the update, validation included
 };
 
 /// One node of a stored tree, as Accel::node_boxes() lists them. For BVHs the box bounds what
@@ -141,6 +163,15 @@ class Accel {
                       const QueryOptions& options = {}) const;
   /// Edges and enclosed volume (computed on the first call, with the point queries' tree).
   MeshTopology topology() const;
+
+  /// Moves the vertices: `mesh` must have the faces the Accel was built with (same count, same
+  /// indices; vertices may move, triangles may become or stop being degenerate). Refits the
+  /// stored tree's boxes bottom up, keeping its topology (Wald, Boulos and Shirley 2007), or
+  /// rebuilds, as options.rebuild says; the answers are those of the tree on the new
+  /// positions either way. Throws hitscan::Error (ErrorCode::invalid_shape) for other faces,
+  /// and on interruption of a rebuild, leaving the Accel as it was. Not to be called while
+  /// another thread queries this Accel.
+  UpdateReport update(Mesh mesh, const UpdateOptions& options = {});
 
   /// intersect() and occluded() that also count the work done per ray. A separate kernel
   /// instance: the uncounted queries pay nothing for it.

@@ -116,6 +116,33 @@ struct BuildOptions {
   }
 };
 
+/// What Accel::update does with the stored tree once the mesh's vertices have moved.
+enum class Rebuild {
+  /// Refit, then rebuild when the refitted tree's SAH cost per unit of surface exceeds
+  /// max_sah_growth times its cost when it was built (AccelStats::sah_growth: the refit's
+  /// boxes grow as triangles move apart).
+  automatic,
+  /// Refit only: keep the tree's topology, however much it degrades.
+  never,
+  /// Rebuild from scratch with the build's options.
+  always,
+};
+
+/// Accel::update. Structures with no tree to refit (naive, dacrt, dacrt.sampled, cuda.bvh2)
+/// and the space subdivisions (kdtree.sah, octree, whose cells cannot follow triangles) are
+/// rebuilt whatever the policy.
+struct UpdateOptions {
+  Rebuild rebuild = Rebuild::automatic;
+  /// Rebuild::automatic: the sah_growth that triggers a rebuild (>= 1). Lower rebuilds
+  /// sooner: faster queries, slower updates.
+  double max_sah_growth = 1.5;
+  /// Worker threads for the refit or rebuild; 0 = all usable cores.
+  unsigned threads = 0;
+  /// Optional: lets another thread stop a rebuild (see Interrupt); the Accel is then left as
+  /// it was before the call. Not owned. A refit is not interruptible (it is one pass).
+  Interrupt* interrupt = nullptr;
+};
+
 struct QueryOptions {
   /// Worker threads for a batch query; 0 = all usable cores, 1 = the calling thread only.
   unsigned threads = 0;

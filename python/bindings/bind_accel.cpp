@@ -356,8 +356,41 @@ void bind_accel(nb::module_& m) {
         d["average_leaf_depth"] = s.average_leaf_depth;
         d["leaf_size_histogram"] = s.leaf_size_histogram;
         for (const auto& [key, value] : s.extra) d[key.c_str()] = value;
+        d["build_sah_cost"] = defined(s.build_sah_cost);
+        d["sah_growth"] = defined(s.sah_growth);
+        d["refits"] = s.refits;
         return d;
-      });
+      })
+      .def(
+          "update",
+          [](Accel& self, const Mesh& mesh, const std::string& rebuild, double max_sah_growth,
+             unsigned threads) {
+            UpdateOptions options;
+            if (rebuild == "auto") options.rebuild = Rebuild::automatic;
+            else if (rebuild == "never") options.rebuild = Rebuild::never;
+            else if (rebuild == "always") options.rebuild = Rebuild::always;
+            else
+              throw Error(ErrorCode::invalid_option, "update(): rebuild = '" + rebuild +
+                                                         "'; expected 'auto', 'never' or 'always'");
+            options.max_sah_growth = max_sah_growth;
+            options.threads = threads;
+            PythonCall call("update()");
+            options.interrupt = call.interrupt();
+            UpdateReport r;
+            call.run([&] { r = self.update(mesh, options); });
+            nb::dict d;
+            d["refitted"] = r.refitted;
+            d["rebuilt"] = r.rebuilt;
+            d["refit_sah_cost"] = r.refitted ? nb::cast(r.refit_sah_cost) : nb::none();
+            d["refit_sah_growth"] = r.refitted ? nb::cast(r.refit_sah_growth) : nb::none();
+            d["sah_cost"] = r.sah_cost;
+            d["build_sah_cost"] = r.build_sah_cost;
+            d["sah_growth"] = r.sah_growth;
+            d["seconds"] = r.seconds;
+            return d;
+          },
+          nb::arg("mesh"), nb::arg("rebuild") = "auto", nb::arg("max_sah_growth") = 1.5,
+          nb::arg("threads") = 0);
 }
 
 }  // namespace hitscan_py

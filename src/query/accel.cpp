@@ -10,6 +10,8 @@
 #include <new>
 #include <vector>
 
+#include "geometry/aabb.hpp"
+#include "geometry/closest_point.hpp"
 #include "geometry/vec.hpp"
 #include "parallel/interrupt.hpp"
 #include "query/all_hits.hpp"
@@ -23,8 +25,10 @@ namespace hitscan {
 
 struct Accel::Impl {
   Mesh mesh;
+  BuildOptions options;  // as built, without the caller's interrupt: update() rebuilds with them
   std::unique_ptr<Structure> structure;
   AccelStats stats;
+  double build_box_per_surface = 1;  // box_per_surface() of the mesh the tree was built on
   // EPO is computed on the first stats() call that finishes. Not std::call_once: an
   // interrupted call throws out of it, and libstdc++'s call_once then hangs the next caller
   // (GCC bug 66146; seen under ThreadSanitizer).
@@ -39,6 +43,17 @@ struct Accel::Impl {
     if (!points) points = std::make_unique<PointQueries>(mesh, ThreadPool::global());
     return *points;
   }
+  /// update(): the vertices moved. The point queries' tree and the quality figures were of
+  /// the old ones.
+  void set_mesh(const Mesh& moved) {
+    mesh = moved;
+    {
+      const std::lock_guard<std::mutex> lock(points_mutex);
+      points.reset();
+    }
+    const std::lock_guard<std::mutex> lock(quality_mutex);
+    quality_done = false;
+  }
 };
 
 Accel::Accel(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -46,31 +61,127 @@ Accel::Accel(Accel&&) noexcept = default;
 Accel& Accel::operator=(Accel&&) noexcept = default;
 Accel::~Accel() = default;
 
-Accel Accel::build(Mesh mesh, const BuildOptions& options) {
-  validate_build_options(options, "build()");
+namespace {
+
+/// The scene box's area over the triangles' total area (1 when that is 0). The SAH cost is
+/// relative to the box: times this it is per unit of surface, which rigid motion and uniform
+/// scaling leave alone and triangles flying apart raise (their leaves' boxes grow, their
+/// areas do not), while the cost relative to the box would fall as the box grows.
+double box_per_surface(const Mesh& mesh) {
+  const auto verts = mesh.vertices();
+  double area = 0;
+  for (const auto& f : mesh.faces()) {
+    const Vec3d a = to_double(verts[f[0]]), b = to_double(verts[f[1]]), c = to_double(verts[f[2]]);
+    area += 0.5 * length(cross(b - a, c - a));
+  }
+  const Aabb box{mesh.bounds_min(), mesh.bounds_max()};
+  return area > 0 ? double(box.half_area()) * 2.0 / area : 1.0;
+}
+
+/// The structure options name over mesh, with its figures (build time included).
+std::unique_ptr<Structure> build_structure(const Mesh& mesh, const BuildOptions& options,
+                                           AccelStats& s) {
   const auto start = std::chrono::steady_clock::now();
-  auto impl = std::make_unique<Impl>();
-  impl->mesh = std::move(mesh);
-  const std::size_t triangles = impl->mesh.triangle_count();
+  std::unique_ptr<Structure> structure;
+  const std::size_t triangles = mesh.triangle_count();
   for (const auto& entry : registry()) {
     if (entry.name != options.structure) continue;
     check_build_memory(entry.name, triangles, entry.peak_bytes_per_triangle);
     try {
-      impl->structure = entry.build(impl->mesh, options, ThreadPool::global());
+      structure = entry.build(mesh, options, ThreadPool::global());
     } catch (const std::bad_alloc&) {
       throw_out_of_memory(entry.name, triangles, entry.peak_bytes_per_triangle);
     }
   }
   const auto stop = std::chrono::steady_clock::now();
-
-  AccelStats& s = impl->stats;
+  s = AccelStats{};
   s.structure = options.structure;
-  s.triangles = impl->mesh.triangle_count();
+  s.triangles = triangles;
   s.traversal_cost = options.traversal_cost;
   s.intersection_cost = options.intersection_cost;
-  impl->structure->fill_stats(s);
+  structure->fill_stats(s);
   s.build_seconds = std::chrono::duration<double>(stop - start).count();
+  s.build_sah_cost = s.sah_cost;
+  s.sah_growth = 1;
+  return structure;
+}
+
+}  // namespace
+
+Accel Accel::build(Mesh mesh, const BuildOptions& options) {
+  validate_build_options(options, "build()");
+  auto impl = std::make_unique<Impl>();
+  impl->mesh = std::move(mesh);
+  impl->options = options;
+  impl->options.interrupt = nullptr;
+  impl->structure = build_structure(impl->mesh, options, impl->stats);
+  impl->build_box_per_surface = box_per_surface(impl->mesh);
   return Accel(std::move(impl));
+}
+
+UpdateReport Accel::update(Mesh mesh, const UpdateOptions& options) {
+  const char* where = "update()";
+  const auto start = std::chrono::steady_clock::now();
+  if (!(options.max_sah_growth >= 1.0))
+    throw Error(ErrorCode::invalid_option, std::string(where) + ": max_sah_growth = " +
+                                               format_number(options.max_sah_growth) +
+                                               "; expected a number >= 1");
+  const auto faces = impl_->mesh.faces(), new_faces = mesh.faces();
+  if (new_faces.size() != faces.size() || mesh.vertices().size() != impl_->mesh.vertices().size())
+    throw Error(ErrorCode::invalid_shape,
+                std::string(where) + ": the mesh has " + std::to_string(mesh.vertices().size()) +
+                    " vertices and " + std::to_string(new_faces.size()) +
+                    " faces; expected the build's " + std::to_string(impl_->mesh.vertices().size()) +
+                    " and " + std::to_string(faces.size()) + " (moved vertices, the same faces)");
+  for (std::size_t f = 0; f < faces.size(); ++f)
+    if (new_faces[f] != faces[f])
+      throw Error(ErrorCode::invalid_shape, std::string(where) + ": faces[" + std::to_string(f) +
+                                                "] differs from the build's; expected the same "
+                                                "faces (a new mesh needs a new build)");
+  UpdateReport report;
+  ThreadPool& pool = ThreadPool::global();
+  Impl& impl = *impl_;
+  const double build_cost = impl.stats.build_sah_cost;
+  if (options.rebuild != Rebuild::always && impl.structure->refit(mesh, pool, options.threads)) {
+    // The tree now answers for the new vertices: from here on the Accel holds them.
+    impl.set_mesh(mesh);
+    const double build_seconds = impl.stats.build_seconds;
+    const std::size_t refits = impl.stats.refits + 1;
+    AccelStats& s = impl.stats;
+    s = AccelStats{};
+    s.structure = impl.options.structure;
+    s.triangles = mesh.triangle_count();
+    s.traversal_cost = impl.options.traversal_cost;
+    s.intersection_cost = impl.options.intersection_cost;
+    impl.structure->fill_stats(s);
+    s.build_seconds = build_seconds;
+    s.build_sah_cost = build_cost;
+    s.refits = refits;
+    s.sah_growth = s.sah_cost * box_per_surface(mesh) / (build_cost * impl.build_box_per_surface);
+    report.refitted = true;
+    report.refit_sah_cost = s.sah_cost;
+    report.refit_sah_growth = s.sah_growth;
+  }
+  const bool degraded = report.refitted && options.rebuild == Rebuild::automatic &&
+                        report.refit_sah_growth > options.max_sah_growth;
+  if (!report.refitted || degraded) {
+    BuildOptions build = impl.options;
+    build.threads = options.threads;
+    build.interrupt = options.interrupt;
+    AccelStats s;
+    std::unique_ptr<Structure> structure = build_structure(mesh, build, s);
+    impl.structure = std::move(structure);
+    impl.stats = s;
+    impl.build_box_per_surface = box_per_surface(mesh);
+    impl.set_mesh(mesh);
+    report.rebuilt = true;
+  }
+  report.sah_cost = impl.stats.sah_cost;
+  report.build_sah_cost = impl.stats.build_sah_cost;
+  report.sah_growth = impl.stats.sah_growth;
+  report.seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return report;
 }
 
 namespace {

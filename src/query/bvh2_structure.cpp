@@ -8,6 +8,7 @@
 #include "builders/spatial_split.hpp"
 #include "builders/sweep_sah.hpp"
 #include "metrics/tree_quality.hpp"
+#include "optimize/refit.hpp"
 #include "optimize/reinsertion.hpp"
 #include "query/node_boxes.hpp"
 #include "traversal/bvh2.hpp"
@@ -52,6 +53,14 @@ class Bvh2Structure final : public RayByRayStructure<Bvh2Structure> {
   }
   std::vector<NodeBox> node_boxes(const std::string&) const override {
     return hitscan::node_boxes(bvh_);
+  }
+  bool refit(const Mesh& mesh, ThreadPool& pool, unsigned threads) override {
+    const std::vector<Triangle> tris = make_triangles(mesh);
+    hitscan::refit(bvh_, mesh, pool, threads);
+    pool.parallel_for(leaf_tris_.size(), 4096, threads, [&](std::size_t b, std::size_t e) {
+      for (std::size_t k = b; k < e; ++k) leaf_tris_[k] = tris[bvh_.prim_ids[k]];
+    });
+    return true;
   }
 
  private:

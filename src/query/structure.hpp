@@ -41,6 +41,12 @@ class Structure {
   /// Fills the expensive quality figures (EPO); called once, on the first stats() request.
   virtual void fill_quality(AccelStats& /*stats*/, ThreadPool& /*pool*/,
                             Interrupt* /*interrupt*/) const {}
+  /// Refits the stored tree to `mesh`, the build's faces with moved vertices (Accel::update):
+  /// boxes and the leaves' triangle copies recomputed, topology kept. false, changing
+  /// nothing: this structure has no tree to refit and must be rebuilt.
+  virtual bool refit(const Mesh& /*mesh*/, ThreadPool& /*pool*/, unsigned /*threads*/) {
+    return false;
+  }
   /// The stored tree's nodes, depth first, root depth 0 (Accel::node_boxes). The default is
   /// for structures that store no tree: it throws hitscan::Error naming `name`.
   virtual std::vector<NodeBox> node_boxes(const std::string& name) const;

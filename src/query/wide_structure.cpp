@@ -4,6 +4,7 @@
 
 #include "builders/collapse.hpp"
 #include "metrics/tree_quality.hpp"
+#include "optimize/refit.hpp"
 #include "query/bvh2_structure.hpp"
 #include "query/node_boxes.hpp"
 #include "traversal/wide.hpp"
@@ -65,6 +66,10 @@ class WideStructure final : public Structure {
   }
   std::vector<NodeBox> node_boxes(const std::string&) const override {
     return hitscan::node_boxes(bvh_);
+  }
+  bool refit(const Mesh& mesh, ThreadPool& pool, unsigned threads) override {
+    hitscan::refit(bvh_, mesh, make_triangles(mesh), pool, threads);
+    return true;
   }
 
  private:

@@ -245,7 +245,7 @@ TEST(WindingNumber, ConvergesToTheExactSum) {
     const Accel accel = Accel::build(scene.mesh(), {"bvh8"});
     // beta = inf: every triangle exactly, the sum itself; then the expansion's error, which
     // falls as beta^-3 (a first-order expansion gives 0.01 at beta = 4 on these scenes).
-    for (const auto [beta, tolerance] : {std::pair{std::numeric_limits<float>::infinity(), 1e-6},
+    for (const auto& [beta, tolerance] : {std::pair{std::numeric_limits<float>::infinity(), 1e-6},
                                          std::pair{2.0f, 1e-2}, std::pair{4.0f, 5e-4}}) {
       std::vector<float> w(n);
       accel.winding_number(pts.data(), n, w.data(), beta);
