@@ -128,7 +128,7 @@ class Mesh:
     """
 
     def __init__(self, vertices: Any, faces: Any, *, vertex_normals: Any = None,
-                 _where: str = "Mesh()"):
+                 _where: str = "Mesh()", _shift: np.ndarray | None = None):
         v = _rows(_where, "vertices", vertices)
         if v.dtype not in (np.float32, np.float64):
             v = v.astype(np.float64)
@@ -150,7 +150,7 @@ class Mesh:
             v = v.copy()
         if not f.flags.owndata or np.may_share_memory(f, faces):
             f = f.copy()
-        self.shift = _shift(v)
+        self.shift = _shift_of(v) if _shift is None else _shift
         if self.shift.any():
             # Far from the origin: the core keeps coordinates relative to the box's centre,
             # subtracted in float64, so float32 keeps the precision of the mesh's own size.
@@ -186,6 +186,18 @@ class Mesh:
             self._vertex_normals = acc
         return self._vertex_normals
 
+    def moved(self, vertices: Any, *, vertex_normals: Any = None) -> Mesh:
+        """The same faces over new vertices (V, 3), validated as Mesh() validates them, with
+        the same shift (a mesh that moves far from where it was built keeps its origin).
+        Normals given to Mesh() do not follow: pass the new ones, or they are recomputed."""
+        where = "moved()"
+        v = _rows(where, "vertices", vertices)
+        if len(v) != self.vertex_count:
+            raise HitscanError(f"{where}: vertices has {len(v)} rows; expected the mesh's "
+                               f"{self.vertex_count} (the same faces over moved vertices)")
+        return Mesh(v, self.faces, vertex_normals=vertex_normals, _where=where,
+                    _shift=self.shift)
+
     @property
     def triangle_count(self) -> int:
         return self._core.triangle_count
@@ -213,7 +225,7 @@ class Mesh:
 _SHIFT_RATIO = 16.0
 
 
-def _shift(vertices: np.ndarray) -> np.ndarray:
+def _shift_of(vertices: np.ndarray) -> np.ndarray:
     """(3,) float64: the translation the core's coordinates are relative to, zero for meshes
     near the origin. At |x| ~ 5e5 float32 steps by 0.03: a mesh of size 1 there would be
     traced at a thirtieth of its size in precision; relative to its centre it keeps it all."""
@@ -616,11 +628,39 @@ class Scene:
         self._accel.visible(pp, qq, float(eps), out, self._query_threads(where, threads))
         return out
 
+    def update(self, vertices: Any, *, vertex_normals: Any = None, rebuild: str = "auto",
+               max_sah_growth: float = 1.5, threads: int | None = None) -> dict:
+        """Moves the mesh's vertices (V, 3), the faces unchanged, and refits the tree to them
+        (Wald, Boulos and Shirley 2007) or rebuilds it: rebuild="auto" refits, then rebuilds
+        when the refitted tree's SAH cost per unit of surface has grown more than
+        max_sah_growth times since it was built; "never" only refits, "always" rebuilds.
+        kdtree.sah, octree, naive, dacrt and cuda.bvh2 have no tree to refit and are rebuilt.
+        Answers are those of the tree on the new vertices either way. Returns what it did:
+        refitted, rebuilt, refit_sah_cost and refit_sah_growth (None without a refit),
+        sah_cost, build_sah_cost, sah_growth and seconds. On an error (other vertex count,
+        NaN, an interrupted rebuild) the scene is left as it was. Not thread-safe with
+        queries on this scene."""
+        where = "update()"
+        if rebuild not in ("auto", "never", "always"):
+            raise HitscanError(f"{where}: rebuild = {rebuild!r}; expected 'auto', 'never' or "
+                               "'always'")
+        if (isinstance(max_sah_growth, bool) or not isinstance(max_sah_growth, numbers.Real)
+                or not float(max_sah_growth) >= 1):
+            raise HitscanError(f"{where}: max_sah_growth = {max_sah_growth!r}; expected a "
+                               "number >= 1")
+        mesh = self.mesh.moved(vertices, vertex_normals=vertex_normals)
+        report = self._accel.update(mesh._core, rebuild, float(max_sah_growth),
+                                    self._query_threads(where, threads))
+        self.mesh = mesh
+        return dict(report)
+
     def stats(self) -> dict:
         """Build figures and tree quality: structure, triangles, nodes, leaves, depth,
         memory_bytes, bytes_per_triangle, build_seconds, sah_cost and epo (with the
         traversal_cost and intersection_cost they use), predicted_nodes_per_ray,
-        predicted_triangles_per_ray, average_leaf_depth, leaf_size_histogram.
+        predicted_triangles_per_ray, average_leaf_depth, leaf_size_histogram; after update():
+        build_sah_cost (the cost when last built), sah_growth (sah_cost against it per unit
+        of surface) and refits (since the last build).
         The first call computes EPO (about a second per million triangles)."""
         return dict(self._accel.stats())
 

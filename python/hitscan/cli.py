@@ -402,6 +402,18 @@ def _parser() -> argparse.ArgumentParser:
     bp.add_argument("--log", action="store_true",
                     help="log MRays/s axis (default: when a panel spans more than 30x)")
 
+    dy = plots.add_parser("dynamic", help="a deforming scene's updates, per frame and policy",
+                          description="Draw the result of python -m hitscan.bench.dynamic "
+                          "--json: update time, SAH growth and closest-hit speed per frame, "
+                          "one line per update policy (refit only, rebuild always, auto), "
+                          "rebuilds marked.")
+    dy.add_argument("dynamic", metavar="DYNAMIC.json",
+                    help="JSON written by python -m hitscan.bench.dynamic --json")
+    dy.add_argument("-o", "--output", default="dynamic.png", metavar="PNG",
+                    help="output figure (default: dynamic.png)")
+    dy.add_argument("--size", type=_size, default=None, metavar="WxH",
+                    help="figure size in pixels (default: from the panels)")
+
     vf = sub.add_parser("viewfactor", help="view factors between groups of triangles",
                         description="Monte Carlo view factors F[i, j] between the patches "
                         "given by --groups (the share of what patch i emits diffusely that "
@@ -435,6 +447,7 @@ def _parser() -> argparse.ArgumentParser:
     c.set_defaults(run=_cmd_plot_cost)
     tr.set_defaults(run=_cmd_plot_tree)
     bp.set_defaults(run=_cmd_plot_bench)
+    dy.set_defaults(run=_cmd_plot_dynamic)
     vf.set_defaults(run=_cmd_viewfactor)
     return p
 
@@ -761,6 +774,25 @@ def _cmd_plot_bench(args) -> int:
     fig = bench_figure(args.bench, size_px=args.size, log=True if args.log else None,
                        _where="plot bench")
     save_figure(fig, args.output)
+    print(f"wrote {args.output}")
+    return 0
+
+
+def _cmd_plot_dynamic(args) -> int:
+    from .bench.dynamic import format_dynamic
+    from .plot import dynamic_figure, save_figure
+
+    try:
+        result = json.loads(open(args.dynamic).read())
+        rows = result["rows"]
+    except (ValueError, KeyError, TypeError) as exc:
+        raise UsageError(f"plot dynamic: {args.dynamic} is not a hitscan.bench.dynamic "
+                         f"result ({exc})") from None
+    if not rows:
+        raise UsageError(f"plot dynamic: {args.dynamic} has no frames")
+    fig = dynamic_figure(result, size_px=args.size)
+    save_figure(fig, args.output)
+    print(format_dynamic(result))
     print(f"wrote {args.output}")
     return 0
 

@@ -518,3 +518,46 @@ def bench_figure(paths_or_dicts, size_px=None, dpi: float = 110, log=None,
     fig.legend(handles=handles, loc="outside right upper", frameon=False, fontsize=8)
     fig.suptitle("MRays/s per ray kind (higher is faster)", fontsize=10)
     return fig
+
+
+# ---- dynamic: a deforming scene's updates ------------------------------------------------------
+
+POLICY_STYLES = {"never": ("tab:red", "refit only"), "always": ("tab:blue", "rebuild always"),
+                 "auto": ("tab:green", "auto")}
+
+
+def dynamic_figure(source, size_px=None, dpi: float = 110):
+    """The result of hitscan.bench.dynamic (a dict, or the path of its JSON) as a grid: one
+    row per animation; update time, SAH growth and Mrays/s against the frame, a line per
+    policy, rebuilt frames marked."""
+    import json
+    result = source if isinstance(source, dict) else json.loads(open(source).read())
+    rows = result["rows"]
+    animations = [a for a in ("wave", "explode") if any(r["animation"] == a for r in rows)]
+    fig, axes = _figure(3 * len(animations), per_row=3, size_px=size_px, dpi=dpi,
+                        panel_inches=(4.2, 3.2))
+    panels = (("update_seconds", "update (ms)", 1e3, True), ("sah_growth", "SAH growth", 1, False),
+              ("mrays", "closest hits (Mrays/s)", 1, False))
+    for row, animation in enumerate(animations):
+        for col, (key, label, scale, log) in enumerate(panels):
+            ax = axes[3 * row + col]
+            for policy, (colour, name) in POLICY_STYLES.items():
+                rs = sorted((r for r in rows if r["animation"] == animation
+                             and r["policy"] == policy and r["frame"] > 0),
+                            key=lambda r: r["frame"])
+                if not rs:
+                    continue
+                x = [r["frame"] for r in rs]
+                y = [r[key] * scale for r in rs]
+                ax.plot(x, y, color=colour, lw=1.4, label=name)
+                rebuilt = [(xi, yi) for xi, yi, r in zip(x, y, rs) if r["rebuilt"]]
+                if rebuilt and policy != "always":
+                    ax.plot(*zip(*rebuilt), "o", color=colour, ms=4)
+            ax.set(title=f"{animation}: {label}", xlabel="frame", ylabel=label)
+            if log:
+                ax.set_yscale("log")
+            ax.grid(True, color="0.9", lw=0.6)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"{result['scene']} ({result['triangles']:,} triangles), "
+                 f"{result['rays']:,} rays per frame, {result['threads']} threads; dots: rebuilds")
+    return fig
