@@ -536,7 +536,7 @@ def dynamic_figure(source, size_px=None, dpi: float = 110):
     animations = [a for a in ("wave", "explode") if any(r["animation"] == a for r in rows)]
     fig, axes = _figure(3 * len(animations), per_row=3, size_px=size_px, dpi=dpi,
                         panel_inches=(4.2, 3.2))
-    panels = (("update_seconds", "update (ms)", 1e3, True), ("sah_growth", "SAH growth", 1, False),
+    panels = (("update_seconds", "update (ms)", 1e3, True), ("sah_growth", "SAH growth", 1, True),
               ("mrays", "closest hits (Mrays/s)", 1, False))
     for row, animation in enumerate(animations):
         for col, (key, label, scale, log) in enumerate(panels):

@@ -126,3 +126,27 @@ def test_far_meshes_keep_their_shift():
     o = np.array([[5e5 + 0.5, -3e5, 2e5]])
     hits = scene.intersect(o, [[1.0, 0.0, 0.0]])
     assert hits.points()[0, 0] == pytest.approx(5e5 + 0.5 + 0.99, abs=0.02)
+
+
+def test_dynamic_bench_and_its_plot(tmp_path):
+    import json
+
+    from hitscan.bench.dynamic import format_dynamic, run_dynamic_bench, summary
+    from hitscan.cli import main
+    pytest.importorskip("matplotlib")
+    result = run_dynamic_bench(trimesh.creation.icosphere(subdivisions=2), frames=4, rays=500,
+                               repeat=1, name="icosphere")
+    rows = {(s["animation"], s["policy"]): s for s in summary(result)}
+    assert len(rows) == 6
+    assert rows[("wave", "always")]["rebuilds"] == 4 and rows[("wave", "never")]["rebuilds"] == 0
+    # Flown apart, the refit alone degrades; the policy rebuilds and stays near 1.
+    assert rows[("explode", "never")]["final_sah_growth"] > 10
+    assert rows[("explode", "auto")]["worst_sah_growth"] <= 1.5
+    assert "explode" in format_dynamic(result)
+    path = tmp_path / "dynamic.json"
+    path.write_text(json.dumps(result))
+    png = tmp_path / "dynamic.png"
+    assert main(["plot", "dynamic", str(path), "-o", str(png)]) == 0
+    assert png.stat().st_size > 10_000
+    (tmp_path / "bad.json").write_text("{}")
+    assert main(["plot", "dynamic", str(tmp_path / "bad.json")]) == 2

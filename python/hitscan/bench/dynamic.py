@@ -7,9 +7,12 @@ Two animations of the same mesh, as a triangle soup (three vertices of its own p
 so that triangles can part):
 - "wave": a travelling wave over the surface. Neighbours move together, the refitted boxes
   stay tight: refit alone keeps the tree good.
-- "explode": every triangle flies away from the centre, by up to `spread` times its
-  centroid's offset at the last frame. A leaf's triangles part and its box grows while they
-  do not: refit alone degrades, the case the policy exists for.
+- "explode": every triangle flies off in a random direction of its own (seeded), at up to
+  `spread` times the mesh's size by the last frame, half of it away from the centre.
+  Neighbours part in different directions, a leaf's box grows while its triangles do not:
+  refit alone degrades, the case the policy exists for. (A purely radial explosion, every
+  centroid scaled from the centre, only scales the tree's partition with the scene: its
+  refit traced as fast as a rebuild, run not kept.)
 
 Rays start at random points of the current frame's box in random directions (the same seed
 every frame, scaled to the box); each query time is the median of `repeat` runs.
@@ -49,8 +52,12 @@ def frame_vertices(v: np.ndarray, animation: str, phase: float, spread: float = 
         return out
     if animation == "explode":
         centroids = v.reshape(-1, 3, 3).mean(axis=1)
-        move = np.repeat((centroids - centre) * (spread * phase), 3, axis=0)
-        return v + move
+        rng = np.random.default_rng(1)
+        away = rng.normal(size=centroids.shape)
+        away /= np.linalg.norm(away, axis=1, keepdims=True)
+        outward = (centroids - centre) / (0.5 * size)
+        move = 0.5 * spread * size * phase * (away + outward)
+        return v + np.repeat(move, 3, axis=0)
     raise ValueError(f"unknown animation {animation!r}; expected one of {ANIMATIONS}")
 
 
@@ -98,6 +105,23 @@ def run_dynamic_bench(mesh, frames: int = 24, rays: int = 200_000, repeat: int =
             "machine": _machine()}
 
 
+def update_costs(mesh, repeat: int = 3, threads: int | None = None) -> dict:
+    """Seconds (median of repeat) of a build, a refit and a rebuild through update(), for the
+    mesh as it is (its own vertex sharing) moved by a small wave, 1 and all threads."""
+    v = np.asarray(mesh.vertices, np.float64)
+    f = np.asarray(mesh.faces)
+    moved = frame_vertices(v, "wave", 0.25)
+    out = {}
+    for t in sorted({1, threads or cores()}):
+        scene = build(v, f, threads=t)
+        out[t] = {"build": _median_seconds(lambda: build(v, f, threads=t), repeat, False),
+                  "refit": _median_seconds(lambda: scene.update(moved, rebuild="never",
+                                                                threads=t), repeat, False),
+                  "rebuild": _median_seconds(lambda: scene.update(moved, rebuild="always",
+                                                                  threads=t), repeat, False)}
+    return out
+
+
 def summary(result: dict) -> list[dict]:
     """Per animation and policy: mean update ms, rebuilds, final and worst SAH growth, mean
     Mrays/s, over the frames after the first."""
@@ -127,6 +151,11 @@ def format_dynamic(result: dict) -> str:
         lines.append(f"{s['animation']:<10}{s['policy']:<8}{s['update_ms']:>11.2f}"
                      f"{s['rebuilds']:>10}{s['worst_sah_growth']:>18.2f}"
                      f"{s['final_sah_growth']:>8.2f}{s['mrays']:>10.2f}{s['hit_share']:>6.0%}")
+    for threads, c in (result.get("update_costs") or {}).items():
+        lines.append(f"the mesh itself, {threads} thread(s): build {1e3 * c['build']:.1f} ms, "
+                     f"update by refit {1e3 * c['refit']:.1f} ms "
+                     f"({c['build'] / c['refit']:.1f}x faster than a build), by rebuild "
+                     f"{1e3 * c['rebuild']:.1f} ms")
     return "\n".join(lines)
 
 
@@ -145,8 +174,10 @@ def main(argv: Any = None) -> int:
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--json", type=Path, help="also write the result here")
     args = parser.parse_args(argv)
-    result = run_dynamic_bench(load(args.scene), args.frames, args.rays, args.repeat,
+    mesh = load(args.scene)
+    result = run_dynamic_bench(mesh, args.frames, args.rays, args.repeat,
                                name=Path(args.scene).stem, threads=args.threads)
+    result["update_costs"] = update_costs(mesh, args.repeat, args.threads)
     print(format_dynamic(result))
     if args.json:
         args.json.write_text(json.dumps(result, indent=1))
