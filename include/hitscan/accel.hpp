@@ -104,6 +104,15 @@ struct MeshTopology {
   }
 };
 
+/// Accel::load and Accel::from_bytes.
+struct LoadOptions {
+  /// When given, a saved scene whose mesh differs from it (vertices or faces, bitwise) is
+  /// refused (ErrorCode::io_error) instead of loaded.
+  const Mesh* expected_mesh = nullptr;
+  /// Worker threads for structures that are rebuilt on load (see Accel::to_bytes).
+  unsigned threads = 0;
+};
+
 class Structure;  // implementation detail (src/query/structure.hpp)
 class PointQueries;
 
@@ -172,6 +181,27 @@ class Accel {
   /// and on interruption of a rebuild, leaving the Accel as it was. Not to be called while
   /// another thread queries this Accel.
   UpdateReport update(Mesh mesh, const UpdateOptions& options = {});
+
+  /// The Accel as bytes: a versioned, checksummed little-endian format holding the library
+  /// version, the build options, the mesh, the figures and the stored tree (naive and dacrt
+  /// store none, cuda.bvh2 keeps its tree on the device: from_bytes rebuilds those). metadata
+  /// is the caller's own text, given back by metadata() after loading.
+  std::vector<std::uint8_t> to_bytes(const std::string& metadata = {}) const;
+  /// An Accel from to_bytes()'s bytes. Throws hitscan::Error (ErrorCode::io_error) naming the
+  /// reason for bytes that are not a saved scene, of another format or library version,
+  /// truncated or corrupted (checksum), a tree that is not valid for its mesh, or a mesh
+  /// other than options.expected_mesh; kernels are chosen on this machine.
+  static Accel from_bytes(const std::uint8_t* data, std::size_t size,
+                          const LoadOptions& options = {});
+  /// to_bytes() written to path (through a temporary file renamed over it, so that a failed
+  /// write leaves any earlier file whole), and its inverse. Unreadable or unwritable paths
+  /// throw hitscan::Error (ErrorCode::io_error).
+  void save(const std::string& path, const std::string& metadata = {}) const;
+  static Accel load(const std::string& path, const LoadOptions& options = {});
+  /// The metadata a loaded Accel was saved with ("" for a built one).
+  const std::string& metadata() const;
+  /// The options it was built with (the caller's interrupt left out).
+  const BuildOptions& build_options() const;
 
   /// intersect() and occluded() that also count the work done per ray. A separate kernel
   /// instance: the uncounted queries pay nothing for it.

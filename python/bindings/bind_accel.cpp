@@ -1,6 +1,8 @@
 // Accel: build, and the batch queries writing into caller-allocated numpy arrays. The GIL is
 // released while tracing, so several Python threads can query one scene at once.
 #include <cmath>
+#include <cstring>
+#include <optional>
 #include <type_traits>
 #include <variant>
 #include <nanobind/nanobind.h>
@@ -390,7 +392,53 @@ void bind_accel(nb::module_& m) {
             return d;
           },
           nb::arg("mesh"), nb::arg("rebuild") = "auto", nb::arg("max_sah_growth") = 1.5,
-          nb::arg("threads") = 0);
+          nb::arg("threads") = 0)
+      .def_prop_ro("mesh", [](const Accel& self) { return self.mesh(); })
+      .def_prop_ro("metadata", [](const Accel& self) { return self.metadata(); })
+      .def_prop_ro("structure", [](const Accel& self) { return self.build_options().structure; })
+      .def("mesh_arrays",
+           [](const Accel& self) {
+             const auto v = self.mesh().vertices();
+             const auto f = self.mesh().faces();
+             std::vector<float> vertices(3 * v.size());
+             std::memcpy(vertices.data(), v.data(), vertices.size() * sizeof(float));
+             std::vector<std::uint32_t> faces(3 * f.size());
+             std::memcpy(faces.data(), f.data(), faces.size() * sizeof(std::uint32_t));
+             return nb::make_tuple(owned_array(std::move(vertices), v.size(), 3),
+                                   owned_array(std::move(faces), f.size(), 3));
+           })
+      .def("to_bytes",
+           [](const Accel& self, const std::string& metadata) {
+             std::vector<std::uint8_t> bytes;
+             PythonCall("to_bytes()").run([&] { bytes = self.to_bytes(metadata); });
+             return nb::bytes(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+           },
+           nb::arg("metadata") = "")
+      .def("save",
+           [](const Accel& self, const std::string& path, const std::string& metadata) {
+             PythonCall("save()").run([&] { self.save(path, metadata); });
+           },
+           nb::arg("path"), nb::arg("metadata") = "")
+      .def_static(
+          "from_bytes",
+          [](nb::bytes data, const Mesh* expected_mesh, unsigned threads) {
+            std::optional<Accel> accel;
+            const LoadOptions options{expected_mesh, threads};
+            const auto* p = reinterpret_cast<const std::uint8_t*>(data.c_str());
+            const std::size_t n = data.size();
+            PythonCall("load()").run([&] { accel.emplace(Accel::from_bytes(p, n, options)); });
+            return std::move(*accel);
+          },
+          nb::arg("data"), nb::arg("expected_mesh").none() = nb::none(), nb::arg("threads") = 0)
+      .def_static(
+          "load",
+          [](const std::string& path, const Mesh* expected_mesh, unsigned threads) {
+            std::optional<Accel> accel;
+            const LoadOptions options{expected_mesh, threads};
+            PythonCall("load()").run([&] { accel.emplace(Accel::load(path, options)); });
+            return std::move(*accel);
+          },
+          nb::arg("path"), nb::arg("expected_mesh").none() = nb::none(), nb::arg("threads") = 0);
 }
 
 }  // namespace hitscan_py

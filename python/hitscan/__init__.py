@@ -21,6 +21,7 @@ peers, tree quality, the cost model), hitscan.plot (figures), hitscan.cli (`hits
 from ._core import HitscanError, __version__
 from .api import (Hits, Mesh, Scene, TraversalCounters, TreeBoxes, build, kernels, presets,
                   structure_availability, structures)
+from .api import open_scene as open  # noqa: A001 (hitscan.open reads a saved scene)
 from .io import load
 
 # The rest is imported when first used, so that `import hitscan` loads the core alone (numpy
@@ -51,7 +52,8 @@ def __dir__():
 
 __all__ = ["ClosestPoints", "HitList", "HitscanError", "Hits", "Mesh", "Scene",
            "TraversalCounters", "bench", "build",
-           "camera", "cost_model", "kernels", "load", "load_scene", "presets", "radiometry",
+           "camera", "cost_model", "kernels", "load", "load_scene", "open", "presets",
+           "radiometry",
            "render", "render_timed",
            "save_linear", "save_png", "SceneDescription", "solve_radiosity",
            "structure_availability", "structures", "TreeBoxes", "view_factors", "__version__"]

@@ -8,6 +8,7 @@ values (NaN, infinities, index ranges, zero-length directions) and raises Hitsca
 from __future__ import annotations
 
 import numbers
+import os
 from dataclasses import dataclass
 from typing import Any, Optional
 
@@ -185,6 +186,19 @@ class Mesh:
             acc.flags.writeable = False
             self._vertex_normals = acc
         return self._vertex_normals
+
+    @classmethod
+    def _from_core(cls, core, vertices: np.ndarray, faces: np.ndarray, shift: np.ndarray) -> Mesh:
+        """The Mesh of a loaded scene: its core's arrays, already validated."""
+        mesh = cls.__new__(cls)
+        mesh.shift = shift
+        mesh._core = core
+        mesh.vertices = vertices.astype(np.float64) + shift if shift.any() else vertices
+        mesh.faces = faces
+        mesh.vertices.flags.writeable = False
+        mesh.faces.flags.writeable = False
+        mesh._vertex_normals = None
+        return mesh
 
     def moved(self, vertices: Any, *, vertex_normals: Any = None) -> Mesh:
         """The same faces over new vertices (V, 3), validated as Mesh() validates them, with
@@ -654,6 +668,55 @@ class Scene:
         self.mesh = mesh
         return dict(report)
 
+    def _metadata(self) -> str:
+        import json
+        return json.dumps({"python": {"shift": self.mesh.shift.tolist(),
+                                      "threads": self.threads, "options": self.options}})
+
+    def save(self, path: Any) -> None:
+        """Writes the scene to path (hitscan.open reads it back): a versioned, checksummed
+        file holding the mesh, the build options and the stored tree, so that a program
+        need not build again (a fraction of the build's time to load: README). naive and
+        dacrt store no tree and cuda.bvh2 keeps its on the device: those are rebuilt on
+        load. The file is written beside path and renamed over it: a failed save leaves an
+        earlier file whole."""
+        self._accel.save(os.fspath(path), self._metadata())
+
+    def to_bytes(self) -> bytes:
+        """The bytes save() writes (hitscan.Scene.from_bytes reads them)."""
+        return self._accel.to_bytes(self._metadata())
+
+    @classmethod
+    def from_bytes(cls, data: bytes, *, threads: int | None = None) -> Scene:
+        """The scene of to_bytes()'s bytes; bad bytes raise HitscanError naming the reason."""
+        if not isinstance(data, (bytes, bytearray, memoryview)):
+            raise HitscanError(f"from_bytes(): data is {type(data).__name__}; expected bytes")
+        threads = 0 if threads is None else _threads("from_bytes()", threads)
+        return cls._from_accel(_core.Accel.from_bytes(bytes(data), None, threads))
+
+    def __reduce__(self):
+        # Pickled through the saved format: multiprocessing and concurrent.futures workers
+        # receive the built tree, not a rebuild.
+        return (_scene_from_bytes, (self.to_bytes(),))
+
+    @classmethod
+    def _from_accel(cls, accel) -> Scene:
+        import json
+        try:
+            meta = json.loads(accel.metadata).get("python", {}) if accel.metadata else {}
+        except ValueError:
+            meta = {}  # saved by C++ with other metadata
+        shift = np.array(meta.get("shift", [0.0, 0.0, 0.0]), dtype=np.float64)
+        vertices, faces = accel.mesh_arrays()
+        scene = cls.__new__(cls)
+        scene.mesh = Mesh._from_core(accel.mesh, vertices, faces, shift)
+        scene.structure = accel.structure
+        scene.threads = int(meta.get("threads", 0))
+        scene.options = dict(meta.get("options", {"structure": scene.structure,
+                                                  "threads": scene.threads}))
+        scene._accel = accel
+        return scene
+
     def stats(self) -> dict:
         """Build figures and tree quality: structure, triangles, nodes, leaves, depth,
         memory_bytes, bytes_per_triangle, build_seconds, sah_cost and epo (with the
@@ -676,6 +739,32 @@ class Scene:
 
     def __repr__(self) -> str:
         return f"hitscan.Scene({self.structure!r}, {self.mesh.triangle_count} triangles)"
+
+
+def open_scene(path: Any, mesh: Any = None, *, threads: int | None = None) -> Scene:
+    """The scene Scene.save() wrote to path (also hitscan.open). With mesh (a Mesh, a
+    trimesh.Trimesh, (vertices, faces), ...), a file saved for another mesh is refused. Files
+    that are not saved scenes, of another format or hitscan version, truncated or corrupted
+    raise HitscanError naming the reason; the tree is read, not rebuilt (naive, dacrt and
+    cuda.bvh2 are rebuilt), its kernels chosen for this machine."""
+    where = "open()"
+    expected = None
+    if mesh is not None:
+        pair = isinstance(mesh, tuple) and len(mesh) == 2
+        expected = as_mesh(*mesh, where=where) if pair else as_mesh(mesh, where=where)
+    scene = Scene._from_accel(_core.Accel.load(os.fspath(path),
+                                               expected._core if expected is not None else None,
+                                               0 if threads is None else _threads(where, threads)))
+    # The core compares the meshes relative to their shifts: a far mesh moved as a whole
+    # differs only in its shift.
+    if expected is not None and not np.array_equal(expected.shift, scene.mesh.shift):
+        raise HitscanError(f"{where}: the scene was saved for another mesh (its origin differs "
+                           f"by {(expected.shift - scene.mesh.shift).tolist()})")
+    return scene
+
+
+def _scene_from_bytes(data: bytes) -> Scene:
+    return Scene._from_accel(_core.Accel.from_bytes(data, None, 0))
 
 
 def _exclude_prim(where: str, value: Any, count: int) -> np.ndarray | None:

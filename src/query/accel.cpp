@@ -3,9 +3,13 @@
 #include "hitscan/accel.hpp"
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <exception>
+#include <fstream>
 #include <mutex>
 #include <new>
 #include <vector>
@@ -14,7 +18,9 @@
 #include "geometry/closest_point.hpp"
 #include "geometry/vec.hpp"
 #include "parallel/interrupt.hpp"
+#include "hitscan/version.hpp"
 #include "query/all_hits.hpp"
+#include "query/archive.hpp"
 #include "query/memory_check.hpp"
 #include "query/point_queries.hpp"
 #include "query/structure.hpp"
@@ -29,6 +35,7 @@ struct Accel::Impl {
   std::unique_ptr<Structure> structure;
   AccelStats stats;
   double build_box_per_surface = 1;  // box_per_surface() of the mesh the tree was built on
+  std::string metadata;              // what a loaded Accel was saved with
   // EPO is computed on the first stats() call that finishes. Not std::call_once: an
   // interrupted call throws out of it, and libstdc++'s call_once then hangs the next caller
   // (GCC bug 66146; seen under ThreadSanitizer).
@@ -183,6 +190,198 @@ UpdateReport Accel::update(Mesh mesh, const UpdateOptions& options) {
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return report;
 }
+
+// ---- Saved scenes ---------------------------------------------------------------------------
+
+namespace {
+
+// The header: magic, format version, payload size and payload checksum; the payload follows.
+constexpr char scene_magic[8] = {'h', 'i', 't', 's', 'c', 'a', 'n', '\x1a'};
+constexpr std::uint32_t scene_format = 1;
+constexpr std::size_t header_bytes = 32;
+
+void put_options(ByteWriter& out, const BuildOptions& o) {
+  out.put_string(o.structure);
+  out.put(std::uint32_t(o.threads));
+  out.put(o.max_leaf_size), out.put(o.min_leaf_size), out.put(o.bin_count);
+  out.put(o.traversal_cost), out.put(o.intersection_cost), out.put(o.spatial_alpha);
+  out.put(o.spatial_bins), out.put(o.reference_budget);
+  out.put_string(o.optimize_from);
+  out.put(o.optimize_iterations), out.put(o.optimize_seconds);
+  out.put_string(o.collapse_from);
+  out.put_string(o.kernel);
+  for (bool flag : {o.packets, o.gpu_speculative, o.gpu_sort_rays, o.gpu_persistent})
+    out.put(std::uint8_t(flag));
+}
+
+BuildOptions get_options(ByteReader& in) {
+  BuildOptions o;
+  o.structure = in.get_string("structure");
+  o.threads = in.get<std::uint32_t>("threads");
+  o.max_leaf_size = in.get<std::uint32_t>("max_leaf_size");
+  o.min_leaf_size = in.get<std::uint32_t>("min_leaf_size");
+  o.bin_count = in.get<std::uint32_t>("bin_count");
+  o.traversal_cost = in.get<float>("traversal_cost");
+  o.intersection_cost = in.get<float>("intersection_cost");
+  o.spatial_alpha = in.get<float>("spatial_alpha");
+  o.spatial_bins = in.get<std::uint32_t>("spatial_bins");
+  o.reference_budget = in.get<float>("reference_budget");
+  o.optimize_from = in.get_string("optimize_from");
+  o.optimize_iterations = in.get<std::uint32_t>("optimize_iterations");
+  o.optimize_seconds = in.get<double>("optimize_seconds");
+  o.collapse_from = in.get_string("collapse_from");
+  o.kernel = in.get_string("kernel");
+  for (bool* flag : {&o.packets, &o.gpu_speculative, &o.gpu_sort_rays, &o.gpu_persistent})
+    *flag = in.get<std::uint8_t>("flags") != 0;
+  return o;
+}
+
+std::uint64_t mesh_fingerprint(const Mesh& mesh) {
+  const auto v = mesh.vertices();
+  const auto f = mesh.faces();
+  const std::uint64_t hv = hash_bytes(reinterpret_cast<const std::uint8_t*>(v.data()),
+                                      v.size() * sizeof(Vec3f));
+  return hash_bytes(reinterpret_cast<const std::uint8_t*>(f.data()), f.size() * sizeof(f[0]), hv);
+}
+
+}  // namespace
+
+std::vector<std::uint8_t> Accel::to_bytes(const std::string& metadata) const {
+  const Impl& impl = *impl_;
+  ByteWriter payload;
+  payload.put_string(HITSCAN_VERSION_STRING);
+  payload.put_string(metadata);
+  put_options(payload, impl.options);
+  std::vector<Vec3f> vertices(impl.mesh.vertices().begin(), impl.mesh.vertices().end());
+  std::vector<Mesh::Face> faces(impl.mesh.faces().begin(), impl.mesh.faces().end());
+  payload.put_array(vertices);
+  payload.put_array(faces);
+  payload.put(mesh_fingerprint(impl.mesh));
+  payload.put(impl.stats.build_seconds), payload.put(impl.stats.build_sah_cost);
+  payload.put(std::uint64_t(impl.stats.refits)), payload.put(impl.build_box_per_surface);
+  impl.structure->save(payload);
+  const std::vector<std::uint8_t>& body = payload.bytes();
+  ByteWriter out;
+  for (char c : scene_magic) out.put(c);
+  out.put(scene_format), out.put(std::uint32_t(0));
+  out.put(std::uint64_t(body.size())), out.put(hash_bytes(body.data(), body.size()));
+  std::vector<std::uint8_t> bytes = std::move(out.bytes());
+  bytes.insert(bytes.end(), body.begin(), body.end());
+  return bytes;
+}
+
+Accel Accel::from_bytes(const std::uint8_t* data, std::size_t size, const LoadOptions& options) {
+  const char* where = "load()";
+  const auto refuse = [&](const std::string& why) {
+    throw Error(ErrorCode::io_error, std::string(where) + ": " + why);
+  };
+  if (size < header_bytes || std::memcmp(data, scene_magic, sizeof scene_magic) != 0)
+    refuse("not a saved hitscan scene (no header; " + std::to_string(size) + " bytes)");
+  ByteReader head(data + sizeof scene_magic, header_bytes - sizeof scene_magic, where);
+  const auto format = head.get<std::uint32_t>("format version");
+  head.get<std::uint32_t>("reserved");
+  const auto payload_size = head.get<std::uint64_t>("payload size");
+  const auto checksum = head.get<std::uint64_t>("checksum");
+  if (format != scene_format)
+    refuse("a scene of format version " + std::to_string(format) + "; this hitscan (" +
+           HITSCAN_VERSION_STRING + ") reads version " + std::to_string(scene_format));
+  if (payload_size != size - header_bytes)
+    refuse("the file holds " + std::to_string(size - header_bytes) + " bytes of its " +
+           std::to_string(payload_size) + "; it is truncated or was extended");
+  const std::uint8_t* body = data + header_bytes;
+  if (hash_bytes(body, payload_size) != checksum)
+    refuse("checksum mismatch: the file is corrupted");
+  ByteReader in(body, payload_size, where);
+  const std::string version = in.get_string("library version");
+  if (version != HITSCAN_VERSION_STRING)
+    refuse("saved by hitscan " + version + "; this is hitscan " + HITSCAN_VERSION_STRING +
+           ", whose trees may differ: build and save it again");
+  auto impl = std::make_unique<Impl>();
+  impl->metadata = in.get_string("metadata");
+  impl->options = get_options(in);
+  validate_build_options(impl->options, where);
+  const std::vector<Vec3f> vertices = in.get_array<Vec3f>("vertices");
+  const std::vector<Mesh::Face> faces = in.get_array<Mesh::Face>("faces");
+  impl->mesh = Mesh::from_arrays(reinterpret_cast<const float*>(vertices.data()), vertices.size(),
+                                 reinterpret_cast<const std::uint32_t*>(faces.data()),
+                                 faces.size(), where);
+  const std::uint64_t fingerprint = in.get<std::uint64_t>("mesh fingerprint");
+  if (fingerprint != mesh_fingerprint(impl->mesh)) in.fail("mesh", "differs from its fingerprint");
+  if (options.expected_mesh && mesh_fingerprint(*options.expected_mesh) != fingerprint)
+    refuse("the scene was saved for another mesh (" + std::to_string(vertices.size()) +
+           " vertices, " + std::to_string(faces.size()) + " faces; the mesh given has " +
+           std::to_string(options.expected_mesh->vertices().size()) + " and " +
+           std::to_string(options.expected_mesh->triangle_count()) + ")");
+  const double build_seconds = in.get<double>("build seconds");
+  const double build_sah_cost = in.get<double>("build SAH cost");
+  const auto refits = in.get<std::uint64_t>("refits");
+  impl->build_box_per_surface = in.get<double>("box per surface");
+  const StructureEntry* entry = nullptr;
+  for (const auto& e : registry())
+    if (e.name == impl->options.structure) entry = &e;
+  if (entry->load) {
+    impl->structure = entry->load(in, impl->mesh, impl->options);
+    AccelStats& s = impl->stats;
+    s.structure = impl->options.structure;
+    s.triangles = impl->mesh.triangle_count();
+    s.traversal_cost = impl->options.traversal_cost;
+    s.intersection_cost = impl->options.intersection_cost;
+    impl->structure->fill_stats(s);
+    s.build_seconds = build_seconds;
+    s.build_sah_cost = build_sah_cost;
+    s.refits = refits;
+    s.sah_growth = s.sah_cost * box_per_surface(impl->mesh) /
+                   (build_sah_cost * impl->build_box_per_surface);
+  } else {
+    BuildOptions rebuild = impl->options;
+    rebuild.threads = options.threads;
+    impl->structure = build_structure(impl->mesh, rebuild, impl->stats);
+    impl->build_box_per_surface = box_per_surface(impl->mesh);
+  }
+  if (in.left() != 0) in.fail("end of the tree", "is followed by " + std::to_string(in.left()) +
+                                                     " more bytes");
+  return Accel(std::move(impl));
+}
+
+void Accel::save(const std::string& path, const std::string& metadata) const {
+  const std::vector<std::uint8_t> bytes = to_bytes(metadata);
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    out.write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
+    out.close();
+    if (!out) {
+      const std::string why = std::strerror(errno);
+      std::remove(tmp.c_str());
+      throw Error(ErrorCode::io_error, "save(): cannot write " + path + " (" + why + ")");
+    }
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    const std::string why = std::strerror(errno);
+    std::remove(tmp.c_str());
+    throw Error(ErrorCode::io_error, "save(): cannot write " + path + " (" + why + ")");
+  }
+}
+
+Accel Accel::load(const std::string& path, const LoadOptions& options) {
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
+  if (!in)
+    throw Error(ErrorCode::io_error,
+                "load(): cannot open " + path + " (" + std::strerror(errno) + ")");
+  const std::streamsize size = in.tellg();
+  std::vector<std::uint8_t> bytes(std::size_t(std::max<std::streamsize>(size, 0)));
+  in.seekg(0);
+  if (size < 0 || !in.read(reinterpret_cast<char*>(bytes.data()), size))
+    throw Error(ErrorCode::io_error, "load(): cannot read " + path);
+  try {
+    return from_bytes(bytes.data(), bytes.size(), options);
+  } catch (const Error& e) {
+    throw Error(e.code(), std::string(e.what()) + " (" + path + ")");
+  }
+}
+
+const std::string& Accel::metadata() const { return impl_->metadata; }
+const BuildOptions& Accel::build_options() const { return impl_->options; }
 
 namespace {
 

@@ -54,6 +54,10 @@ class Bvh2Structure final : public RayByRayStructure<Bvh2Structure> {
   std::vector<NodeBox> node_boxes(const std::string&) const override {
     return hitscan::node_boxes(bvh_);
   }
+  void save(ByteWriter& out) const override {
+    out.put_array(bvh_.nodes);
+    out.put_array(bvh_.prim_ids);
+  }
   bool refit(const Mesh& mesh, ThreadPool& pool, unsigned threads) override {
     const std::vector<Triangle> tris = make_triangles(mesh);
     hitscan::refit(bvh_, mesh, pool, threads);
@@ -140,6 +144,18 @@ Bvh2 build_bvh2(const std::string& name, const Mesh& mesh, const BuildOptions& o
                 ThreadPool& pool) {
   std::vector<PrimRef> refs = make_prim_refs(mesh);
   return build_bvh2(name, mesh, refs, options, pool);
+}
+
+std::unique_ptr<Structure> load_bvh2_structure(ByteReader& in, const Mesh& mesh,
+                                               const BuildOptions& options) {
+  Bvh2 bvh;
+  bvh.nodes = in.get_array<Bvh2Node>("bvh2 nodes");
+  bvh.prim_ids = in.get_array<std::uint32_t>("bvh2 leaf references");
+  // Duplicated: the weaker check holds for every builder's trees, spatial splits included.
+  check_loaded(in, "bvh2 tree",
+               bvh.validate(mesh.triangle_count(), triangle_boxes(mesh), References::duplicated));
+  if (bvh.depth() > bvh2_max_depth) check_loaded(in, "bvh2 tree", "deeper than the kernels' stack");
+  return std::make_unique<Bvh2Structure>(mesh, std::move(bvh), options);
 }
 
 std::vector<std::pair<std::string, std::string>> bvh2_structure_names() {

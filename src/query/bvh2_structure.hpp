@@ -21,6 +21,10 @@ std::vector<std::pair<std::string, std::string>> bvh2_structure_names();
 std::unique_ptr<Structure> make_bvh2_structure(const std::string& name, const Mesh& mesh,
                                                const BuildOptions& options, ThreadPool& pool);
 
+/// A bvh2.* structure from what its save() wrote (any builder's: the tree is the same type).
+std::unique_ptr<Structure> load_bvh2_structure(ByteReader& in, const Mesh& mesh,
+                                               const BuildOptions& options);
+
 /// The named binary BVH over the mesh (a bvh2.* name, validated), for the wide BVHs.
 Bvh2 build_bvh2(const std::string& name, const Mesh& mesh, const BuildOptions& options,
                 ThreadPool& pool);

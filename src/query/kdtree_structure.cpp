@@ -43,8 +43,17 @@ class KdTreeStructure final : public RayByRayStructure<KdTreeStructure> {
     config.interrupt = options.interrupt;
     tree_ = build_kdtree_sah(tris, triangle_boxes(mesh), config);
     HITSCAN_ASSERT(tree_.depth() <= kdtree_max_depth);
-    leaf_tris_.resize(tree_.prim_ids.size());
-    for (std::size_t k = 0; k < leaf_tris_.size(); ++k) leaf_tris_[k] = tris[tree_.prim_ids[k]];
+    copy_leaf_triangles(tris);
+  }
+  /// Over a tree already built (a loaded one).
+  KdTreeStructure(const Mesh& mesh, KdTree tree)
+      : tree_(std::move(tree)), triangles_(mesh.triangle_count()) {
+    copy_leaf_triangles(make_triangles(mesh));
+  }
+  void save(ByteWriter& out) const override {
+    out.put_array(tree_.nodes);
+    out.put_array(tree_.prim_ids);
+    out.put(tree_.bounds);
   }
 
   template <typename Policy, typename Counters>
@@ -80,6 +89,11 @@ class KdTreeStructure final : public RayByRayStructure<KdTreeStructure> {
   }
 
  private:
+  void copy_leaf_triangles(const std::vector<Triangle>& tris) {
+    leaf_tris_.resize(tree_.prim_ids.size());
+    for (std::size_t k = 0; k < leaf_tris_.size(); ++k) leaf_tris_[k] = tris[tree_.prim_ids[k]];
+  }
+
   KdTree tree_;
   std::vector<Triangle> leaf_tris_;
   std::size_t triangles_;
@@ -90,6 +104,18 @@ class KdTreeStructure final : public RayByRayStructure<KdTreeStructure> {
 std::unique_ptr<Structure> make_kdtree_structure(const Mesh& mesh, const BuildOptions& options,
                                                  ThreadPool&) {
   return std::unique_ptr<Structure>(new KdTreeStructure(mesh, options));
+}
+
+std::unique_ptr<Structure> load_kdtree_structure(ByteReader& in, const Mesh& mesh,
+                                                 const BuildOptions&) {
+  KdTree tree;
+  tree.nodes = in.get_array<KdNode>("kd-tree nodes");
+  tree.prim_ids = in.get_array<std::uint32_t>("kd-tree leaf references");
+  tree.bounds = in.get<Aabb>("kd-tree bounds");
+  check_loaded(in, "kd-tree", tree.validate(make_triangles(mesh)));
+  if (tree.depth() > kdtree_max_depth)
+    check_loaded(in, "kd-tree", "deeper than the kernel's stack");
+  return std::unique_ptr<Structure>(new KdTreeStructure(mesh, std::move(tree)));
 }
 
 }  // namespace hitscan

@@ -12,5 +12,8 @@ namespace hitscan {
 
 std::unique_ptr<Structure> make_kdtree_structure(const Mesh& mesh, const BuildOptions& options,
                                                  ThreadPool& pool);
+/// kdtree.sah from what its save() wrote.
+std::unique_ptr<Structure> load_kdtree_structure(ByteReader& in, const Mesh& mesh,
+                                                 const BuildOptions& options);
 
 }  // namespace hitscan

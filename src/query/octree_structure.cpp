@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <limits>
+#include <utility>
 #include <vector>
 
 #include "builders/octree.hpp"
@@ -25,8 +26,18 @@ class OctreeStructure final : public RayByRayStructure<OctreeStructure> {
     config.interrupt = options.interrupt;
     if (mesh.triangle_count() > 0) config.cover = {mesh.bounds_min(), mesh.bounds_max()};
     tree_ = build_octree(tris, config);
-    leaf_tris_.resize(tree_.prim_ids.size());
-    for (std::size_t k = 0; k < leaf_tris_.size(); ++k) leaf_tris_[k] = tris[tree_.prim_ids[k]];
+    copy_leaf_triangles(tris);
+  }
+  /// Over a tree already built (a loaded one).
+  OctreeStructure(const Mesh& mesh, Octree tree)
+      : tree_(std::move(tree)), triangles_(mesh.triangle_count()) {
+    copy_leaf_triangles(make_triangles(mesh));
+  }
+  void save(ByteWriter& out) const override {
+    out.put(tree_.root);
+    out.put(tree_.pad);
+    out.put_array(tree_.nodes);
+    out.put_array(tree_.prim_ids);
   }
 
   template <typename Policy, typename Counters>
@@ -61,6 +72,11 @@ class OctreeStructure final : public RayByRayStructure<OctreeStructure> {
   }
 
  private:
+  void copy_leaf_triangles(const std::vector<Triangle>& tris) {
+    leaf_tris_.resize(tree_.prim_ids.size());
+    for (std::size_t k = 0; k < leaf_tris_.size(); ++k) leaf_tris_[k] = tris[tree_.prim_ids[k]];
+  }
+
   Octree tree_;
   std::vector<Triangle> leaf_tris_;
   std::size_t triangles_;
@@ -71,6 +87,18 @@ class OctreeStructure final : public RayByRayStructure<OctreeStructure> {
 std::unique_ptr<Structure> make_octree_structure(const Mesh& mesh, const BuildOptions& options,
                                                  ThreadPool&) {
   return std::unique_ptr<Structure>(new OctreeStructure(mesh, options));
+}
+
+std::unique_ptr<Structure> load_octree_structure(ByteReader& in, const Mesh& mesh,
+                                                 const BuildOptions&) {
+  Octree tree;
+  tree.root = in.get<Aabb>("octree root cell");
+  tree.pad = in.get<float>("octree pad");
+  tree.nodes = in.get_array<OctreeNode>("octree nodes");
+  tree.prim_ids = in.get_array<std::uint32_t>("octree leaf references");
+  if (tree.nodes.empty()) check_loaded(in, "octree", "no root node");
+  check_loaded(in, "octree", tree.validate(make_triangles(mesh)));
+  return std::unique_ptr<Structure>(new OctreeStructure(mesh, std::move(tree)));
 }
 
 }  // namespace hitscan

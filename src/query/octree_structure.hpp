@@ -13,5 +13,8 @@ namespace hitscan {
 /// An octree over the mesh (leaf size options.max_leaf_size), built single-threaded.
 std::unique_ptr<Structure> make_octree_structure(const Mesh& mesh, const BuildOptions& options,
                                                  ThreadPool& pool);
+/// octree from what its save() wrote.
+std::unique_ptr<Structure> load_octree_structure(ByteReader& in, const Mesh& mesh,
+                                                 const BuildOptions& options);
 
 }  // namespace hitscan

@@ -41,22 +41,27 @@ std::vector<StructureEntry> make_registry() {
                                        : name == "bvh2.sbvh"      ? 420
                                        : name == optimized_name   ? 270
                                                                   : 210;
+    r.back().load = load_bvh2_structure;
   }
   r.push_back({"kdtree.sah",
                "kd-tree, SAH with perfect splits in O(N log N) (Wald and Havran 2006)",
                make_kdtree_structure});
   r.back().peak_bytes_per_triangle = 450;  // 3-9 references per triangle
+  r.back().load = load_kdtree_structure;
   r.push_back({"octree",
                "octree: 8 equal children per cell, parametric front-to-back traversal "
                "(Revelles et al. 2000)",
                make_octree_structure});
   r.back().peak_bytes_per_triangle = 460;
+  r.back().load = load_octree_structure;
   r.push_back({"bvh4", "4-wide BVH collapsed from a binary one, SIMD traversal (Dammertz 2008)",
                make_wide_structure<4>});
   r.back().peak_bytes_per_triangle = 270;
+  r.back().load = load_wide_structure<4>;
   r.push_back({"bvh8", "8-wide BVH collapsed from a binary one, SIMD traversal",
                make_wide_structure<8>});
   r.back().peak_bytes_per_triangle = 270;
+  r.back().load = load_wide_structure<8>;
   r.push_back({"cuda.bvh2",
                "binary BVH (binned SAH, built on the CPU) traced on a CUDA GPU: while-while "
                "and speculative traversal (Aila and Laine 2009)",

@@ -12,6 +12,7 @@
 #include "builders/cost_model.hpp"
 #include "hitscan/accel.hpp"
 #include "parallel/thread_pool.hpp"
+#include "query/archive.hpp"
 #include "traversal/batch.hpp"
 
 namespace hitscan {
@@ -47,6 +48,10 @@ class Structure {
   virtual bool refit(const Mesh& /*mesh*/, ThreadPool& /*pool*/, unsigned /*threads*/) {
     return false;
   }
+  /// Appends the stored tree to out (Accel::save); the registry entry's load reads it back.
+  /// Structures with no tree a build would not give again cheaply (naive, dacrt) write
+  /// nothing and are rebuilt on load.
+  virtual void save(ByteWriter& /*out*/) const {}
   /// The stored tree's nodes, depth first, root depth 0 (Accel::node_boxes). The default is
   /// for structures that store no tree: it throws hitscan::Error naming `name`.
   virtual std::vector<NodeBox> node_boxes(const std::string& name) const;
@@ -116,7 +121,16 @@ struct StructureEntry {
   /// copied the Mesh, so some 50 bytes high): the estimate the memory check
   /// (query/memory_check.hpp) compares with the memory available.
   std::size_t peak_bytes_per_triangle = 256;
+  /// Reads what the structure's save() wrote, checked against the mesh (ErrorCode::io_error
+  /// for a tree that is not valid for it). None: Accel::load rebuilds it from the mesh.
+  std::function<std::unique_ptr<Structure>(ByteReader&, const Mesh&, const BuildOptions&)> load =
+      {};
 };
+
+/// A loaded tree that fails its layout's validate(): refused, naming what is wrong.
+inline void check_loaded(ByteReader& in, const char* what, const std::string& why) {
+  if (!why.empty()) in.fail(what, "is not a valid tree for the mesh (" + why + ")");
+}
 
 /// Every structure, in the order tests, benchmarks and the CLI list them.
 const std::vector<StructureEntry>& registry();

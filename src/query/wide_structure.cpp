@@ -1,8 +1,11 @@
 #include "query/wide_structure.hpp"
 
+#include <cstring>
 #include <limits>
+#include <utility>
 
 #include "builders/collapse.hpp"
+#include "builders/prim_ref.hpp"
 #include "metrics/tree_quality.hpp"
 #include "optimize/refit.hpp"
 #include "query/bvh2_structure.hpp"
@@ -19,9 +22,14 @@ template <int N>
 class WideStructure final : public Structure {
  public:
   WideStructure(const Mesh& mesh, const BuildOptions& options, ThreadPool& pool)
-      : costs_(sah_costs(options)), packets_(options.packets), triangles_(mesh.triangle_count()) {
-    const Bvh2 binary = build_bvh2(options.collapse_from, mesh, options, pool);
-    bvh_ = collapse_to_wide<N>(binary, make_triangles(mesh), options.max_leaf_size);
+      : WideStructure(mesh,
+                      collapse_to_wide<N>(build_bvh2(options.collapse_from, mesh, options, pool),
+                                          make_triangles(mesh), options.max_leaf_size),
+                      options) {}
+  /// Over a tree already collapsed (a loaded one); the kernels are this machine's.
+  WideStructure(const Mesh& mesh, BvhN<N> bvh, const BuildOptions& options)
+      : bvh_(std::move(bvh)), costs_(sah_costs(options)), packets_(options.packets),
+        triangles_(mesh.triangle_count()) {
     if (options.kernel == "auto") isa_ = best_isa();
     else parse_isa(options.kernel, isa_);  // validated: known and supported
     kernels_ = &wide_kernels<N>(isa_);
@@ -71,6 +79,11 @@ class WideStructure final : public Structure {
     hitscan::refit(bvh_, mesh, make_triangles(mesh), pool, threads);
     return true;
   }
+  void save(ByteWriter& out) const override {
+    out.put_array(bvh_.nodes);
+    out.put_array(bvh_.blocks);
+    out.put(bvh_.root_box);
+  }
 
  private:
   BvhN<N> bvh_;
@@ -88,6 +101,39 @@ std::unique_ptr<Structure> make_wide_structure(const Mesh& mesh, const BuildOpti
                                                ThreadPool& pool) {
   return std::make_unique<WideStructure<N>>(mesh, options, pool);
 }
+
+template <int N>
+std::unique_ptr<Structure> load_wide_structure(ByteReader& in, const Mesh& mesh,
+                                               const BuildOptions& options) {
+  BvhN<N> bvh;
+  bvh.nodes = in.get_array<WideNode<N>>("wide nodes");
+  bvh.blocks = in.get_array<Tri4>("wide triangle blocks");
+  bvh.root_box = in.get<Aabb>("wide root box");
+  check_loaded(in, "wide tree",
+               bvh.validate(mesh.triangle_count(), triangle_boxes(mesh), References::duplicated));
+  // The blocks' vertices are the mesh's, as the kernels test them (NaN for degenerate ones).
+  const std::vector<Triangle> tris = make_triangles(mesh);
+  for (const Tri4& block : bvh.blocks)
+    for (int lane = 0; lane < 4; ++lane) {
+      if (block.id[lane] == wide_padding_id) continue;
+      const Triangle& t = tris[block.id[lane]];
+      const Vec3f v[3] = {t.p0, t.p1, t.p2};
+      for (int vert = 0; vert < 3; ++vert)
+        for (int a = 0; a < 3; ++a) {
+          const float expected = v[vert][a];
+          if (std::memcmp(&block.p[vert][a][lane], &expected, sizeof(float)) != 0)
+            check_loaded(in, "wide triangle blocks", "a block's vertices differ from the mesh's");
+        }
+    }
+  if (wide_quality(bvh, sah_costs(options)).shape.max_depth > wide_max_depth + 1)
+    check_loaded(in, "wide tree", "deeper than the kernels' stack");
+  return std::make_unique<WideStructure<N>>(mesh, std::move(bvh), options);
+}
+
+template std::unique_ptr<Structure> load_wide_structure<4>(ByteReader&, const Mesh&,
+                                                           const BuildOptions&);
+template std::unique_ptr<Structure> load_wide_structure<8>(ByteReader&, const Mesh&,
+                                                           const BuildOptions&);
 
 template std::unique_ptr<Structure> make_wide_structure<4>(const Mesh&, const BuildOptions&,
                                                            ThreadPool&);

@@ -14,5 +14,9 @@ namespace hitscan {
 template <int N>
 std::unique_ptr<Structure> make_wide_structure(const Mesh& mesh, const BuildOptions& options,
                                                ThreadPool& pool);
+/// A bvh4/bvh8 from what its save() wrote; the kernels are chosen on this machine.
+template <int N>
+std::unique_ptr<Structure> load_wide_structure(ByteReader& in, const Mesh& mesh,
+                                               const BuildOptions& options);
 
 }  // namespace hitscan
