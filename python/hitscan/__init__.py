@@ -21,7 +21,9 @@ peers, tree quality, the cost model), hitscan.plot (figures), hitscan.cli (`hits
 from ._core import HitscanError, __version__
 from .api import (Hits, Mesh, Scene, TraversalCounters, TreeBoxes, build, kernels, presets,
                   structure_availability, structures)
-from .api import open_scene as open  # noqa: A001 (hitscan.open reads a saved scene)
+# hitscan.open reads a saved scene; left out of __all__ so that `from hitscan import *` does
+# not hide the builtin open.
+from .api import open_scene as open  # noqa: A001
 from .io import load
 
 # The rest is imported when first used, so that `import hitscan` loads the core alone (numpy
@@ -52,8 +54,7 @@ def __dir__():
 
 __all__ = ["ClosestPoints", "HitList", "HitscanError", "Hits", "Mesh", "Scene",
            "TraversalCounters", "bench", "build",
-           "camera", "cost_model", "kernels", "load", "load_scene", "open", "presets",
-           "radiometry",
+           "camera", "cost_model", "kernels", "load", "load_scene", "presets", "radiometry",
            "render", "render_timed",
            "save_linear", "save_png", "SceneDescription", "solve_radiosity",
            "structure_availability", "structures", "TreeBoxes", "view_factors", "__version__"]
