@@ -190,6 +190,19 @@ def _parser() -> argparse.ArgumentParser:
                           "and number of degenerate (zero-area) triangles.")
     info.add_argument("scene", nargs="?", default=DEFAULT_SCENE, metavar="SCENE", help=SCENE_HELP)
 
+    bu = sub.add_parser("build", help="build a scene's tree once and save it (hitscan.open)",
+                        description="Build the acceleration structure of a scene and save it "
+                        "with its mesh and options (Scene.save): hitscan.open(PATH) reads it "
+                        "back in a fraction of the build's time.")
+    bu.add_argument("scene", nargs="?", default=DEFAULT_SCENE, metavar="SCENE", help=SCENE_HELP)
+    bu.add_argument("-o", "--output", required=True, metavar="PATH",
+                    help="the saved scene to write (e.g. scene.hsc)")
+    bu.add_argument("--structure", default=None, metavar="NAME",
+                    help="structure to build (default: the preset's, bvh8)")
+    bu.add_argument("--threads", type=_count, default=0, metavar="N",
+                    help="build threads (default: 0 = all cores)")
+    _add_build_options(bu)
+
     r = sub.add_parser("render", help="render an image: whitted, ao, path, depth, normals, "
                        "heatmap, shaded or radiosity",
                        description="Render a scene file (TOML/JSON: meshes, materials, lights, "
@@ -441,6 +454,7 @@ def _parser() -> argparse.ArgumentParser:
                     help="threads for build and queries (default: 0 = all cores)")
 
     info.set_defaults(run=_cmd_info)
+    bu.set_defaults(run=_cmd_build)
     r.set_defaults(run=_cmd_render)
     st.set_defaults(run=_cmd_stats)
     b.set_defaults(run=_cmd_bench)
@@ -462,6 +476,24 @@ def _load(path):
     from .io import load
 
     return load(path)
+
+
+def _cmd_build(args) -> int:
+    from .api import build
+
+    if args.structure is not None:
+        _check_structures("build", [args.structure], sources=False)
+    options = _build_options("build", args)
+    if args.structure is not None:
+        options["structure"] = args.structure
+    mesh = _load(args.scene)
+    start = time.perf_counter()
+    scene = build(mesh, threads=args.threads, **options)
+    seconds = time.perf_counter() - start
+    scene.save(args.output)
+    print(f"built {scene.structure} over {mesh.triangle_count:,} triangles in {seconds:.3f} s; "
+          f"wrote {args.output} ({os.path.getsize(args.output) / 2**20:.1f} MiB)")
+    return 0
 
 
 def _cmd_info(args) -> int:

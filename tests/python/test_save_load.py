@@ -104,3 +104,17 @@ def test_bad_files_are_refused_with_their_reason(tmp_path):
     with pytest.raises(hitscan.HitscanError):
         hitscan.build(v, f).save(path)
     assert path.read_bytes() == good
+
+
+def test_the_build_command_saves_what_open_reads(tmp_path):
+    from hitscan.cli import main
+    ply = tmp_path / "sphere.ply"
+    trimesh.creation.icosphere(subdivisions=2).export(ply)
+    out = tmp_path / "sphere.hsc"
+    assert main(["build", str(ply), "-o", str(out), "--structure", "bvh2.binned",
+                 "--max-leaf-size", "6"]) == 0
+    scene = hitscan.open(out)
+    assert scene.structure == "bvh2.binned" and scene.options["max_leaf_size"] == 6
+    assert scene.mesh.triangle_count == 320
+    assert main(["build", str(ply), "-o", str(out), "--structure", "nope"]) == 2
+    assert main(["build", str(tmp_path / "missing.ply"), "-o", str(out)]) == 2
