@@ -85,6 +85,31 @@ double box_per_surface(const Mesh& mesh) {
   return area > 0 ? double(box.half_area()) * 2.0 / area : 1.0;
 }
 
+/// The figures of a structure over mesh that do not depend on how it came to be.
+AccelStats figures(const Structure& structure, const Mesh& mesh, const BuildOptions& options) {
+  AccelStats s;
+  s.structure = options.structure;
+  s.triangles = mesh.triangle_count();
+  s.traversal_cost = options.traversal_cost;
+  s.intersection_cost = options.intersection_cost;
+  structure.fill_stats(s);
+  return s;
+}
+
+/// The figures of a tree built earlier and refitted or loaded since: its build's figures, and
+/// its growth since then.
+AccelStats figures_since_build(const Structure& structure, const Mesh& mesh,
+                               const BuildOptions& options, double build_seconds,
+                               double build_sah_cost, std::size_t refits,
+                               double build_box_per_surface) {
+  AccelStats s = figures(structure, mesh, options);
+  s.build_seconds = build_seconds;
+  s.build_sah_cost = build_sah_cost;
+  s.refits = refits;
+  s.sah_growth = s.sah_cost * box_per_surface(mesh) / (build_sah_cost * build_box_per_surface);
+  return s;
+}
+
 /// The structure options name over mesh, with its figures (build time included).
 std::unique_ptr<Structure> build_structure(const Mesh& mesh, const BuildOptions& options,
                                            AccelStats& s) {
@@ -101,12 +126,7 @@ std::unique_ptr<Structure> build_structure(const Mesh& mesh, const BuildOptions&
     }
   }
   const auto stop = std::chrono::steady_clock::now();
-  s = AccelStats{};
-  s.structure = options.structure;
-  s.triangles = triangles;
-  s.traversal_cost = options.traversal_cost;
-  s.intersection_cost = options.intersection_cost;
-  structure->fill_stats(s);
+  s = figures(*structure, mesh, options);
   s.build_seconds = std::chrono::duration<double>(stop - start).count();
   s.build_sah_cost = s.sah_cost;
   s.sah_growth = 1;
@@ -152,22 +172,11 @@ UpdateReport Accel::update(Mesh mesh, const UpdateOptions& options) {
   if (options.rebuild != Rebuild::always && impl.structure->refit(mesh, pool, options.threads)) {
     // The tree now answers for the new vertices: from here on the Accel holds them.
     impl.set_mesh(mesh);
-    const double build_seconds = impl.stats.build_seconds;
-    const std::size_t refits = impl.stats.refits + 1;
-    AccelStats& s = impl.stats;
-    s = AccelStats{};
-    s.structure = impl.options.structure;
-    s.triangles = mesh.triangle_count();
-    s.traversal_cost = impl.options.traversal_cost;
-    s.intersection_cost = impl.options.intersection_cost;
-    impl.structure->fill_stats(s);
-    s.build_seconds = build_seconds;
-    s.build_sah_cost = build_cost;
-    s.refits = refits;
-    s.sah_growth = s.sah_cost * box_per_surface(mesh) / (build_cost * impl.build_box_per_surface);
+    impl.stats = figures_since_build(*impl.structure, mesh, impl.options, impl.stats.build_seconds,
+                                     build_cost, impl.stats.refits + 1, impl.build_box_per_surface);
     report.refitted = true;
-    report.refit_sah_cost = s.sah_cost;
-    report.refit_sah_growth = s.sah_growth;
+    report.refit_sah_cost = impl.stats.sah_cost;
+    report.refit_sah_growth = impl.stats.sah_growth;
   }
   const bool degraded = report.refitted && options.rebuild == Rebuild::automatic &&
                         report.refit_sah_growth > options.max_sah_growth;
@@ -321,17 +330,8 @@ Accel Accel::from_bytes(const std::uint8_t* data, std::size_t size, const LoadOp
     if (e.name == impl->options.structure) entry = &e;
   if (entry->load) {
     impl->structure = entry->load(in, impl->mesh, impl->options);
-    AccelStats& s = impl->stats;
-    s.structure = impl->options.structure;
-    s.triangles = impl->mesh.triangle_count();
-    s.traversal_cost = impl->options.traversal_cost;
-    s.intersection_cost = impl->options.intersection_cost;
-    impl->structure->fill_stats(s);
-    s.build_seconds = build_seconds;
-    s.build_sah_cost = build_sah_cost;
-    s.refits = refits;
-    s.sah_growth = s.sah_cost * box_per_surface(impl->mesh) /
-                   (build_sah_cost * impl->build_box_per_surface);
+    impl->stats = figures_since_build(*impl->structure, impl->mesh, impl->options, build_seconds,
+                                      build_sah_cost, refits, impl->build_box_per_surface);
   } else {
     BuildOptions rebuild = impl->options;
     rebuild.threads = options.threads;

@@ -91,15 +91,16 @@ def run_dynamic_bench(mesh, frames: int = 24, rays: int = 200_000, repeat: int =
                 else:
                     report = scene.update(v, rebuild=policy, threads=threads)
                 o, d = _rays(v, rays)
+                hits = scene.intersect(o, d, threads=threads)  # also the timing's warm-up
                 seconds = _median_seconds(lambda: scene.intersect(o, d, threads=threads),
-                                          repeat)
+                                          repeat, warmup=False)
                 rows.append({"animation": animation, "policy": policy, "frame": frame,
                              "update_seconds": report["seconds"],
                              "rebuilt": bool(report["rebuilt"]),
                              "sah_growth": report["sah_growth"],
                              "refit_sah_growth": report["refit_sah_growth"],
                              "mrays": rays / seconds / 1e6,
-                             "hit_share": float(scene.intersect(o, d).hit.mean())})
+                             "hit_share": float(hits.hit.mean())})
     return {"scene": name, "triangles": int(len(f)), "frames": frames, "rays": rays,
             "repeat": repeat, "threads": threads or cores(), "rows": rows,
             "machine": _machine()}
