@@ -32,7 +32,9 @@ add_library(hitscan STATIC
   query/bvh2_structure.cpp
   query/wide_structure.cpp
   query/registry.cpp
+  query/batch_run.cpp
   query/accel.cpp
+  query/instances.cpp
   query/all_hits.cpp
   query/point_queries.cpp
   query/winding_number.cpp

@@ -230,6 +230,7 @@ class Accel {
   struct Impl;
   explicit Accel(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
+  friend const Structure& accel_structure(const Accel& accel);  // for Instances
 };
 
 /// Names of every registered structure, in registry order.

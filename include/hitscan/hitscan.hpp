@@ -3,6 +3,7 @@
 
 #include "hitscan/accel.hpp"
 #include "hitscan/error.hpp"
+#include "hitscan/instances.hpp"
 #include "hitscan/mesh.hpp"
 #include "hitscan/options.hpp"
 #include "hitscan/types.hpp"

@@ -15,14 +15,18 @@ constexpr std::size_t grain = 1024;  // nodes or blocks per work item
 
 }  // namespace
 
-void refit(Bvh2& bvh, const Mesh& mesh, ThreadPool& pool, unsigned threads) {
+namespace {
+
+// Leaf boxes from box_of(prim), in parallel; then the inner nodes in one backward pass.
+template <typename BoxOf>
+void refit_bvh2(Bvh2& bvh, const BoxOf& box_of, ThreadPool& pool, unsigned threads) {
   pool.parallel_for(bvh.nodes.size(), grain, threads, [&](std::size_t b, std::size_t e) {
     for (std::size_t i = b; i < e; ++i) {
       Bvh2Node& n = bvh.nodes[i];
       if (!n.is_leaf()) continue;
       n.box = Aabb{};
       for (std::uint32_t k = n.index; k < n.index + n.count; ++k)
-        n.box.extend(triangle_box(mesh, bvh.prim_ids[k]));
+        n.box.extend(box_of(bvh.prim_ids[k]));
     }
   });
   for (std::size_t i = bvh.nodes.size(); i-- > 0;) {
@@ -31,6 +35,16 @@ void refit(Bvh2& bvh, const Mesh& mesh, ThreadPool& pool, unsigned threads) {
     n.box = bvh.nodes[i + 1].box;
     n.box.extend(bvh.nodes[n.index].box);
   }
+}
+
+}  // namespace
+
+void refit(Bvh2& bvh, const Mesh& mesh, ThreadPool& pool, unsigned threads) {
+  refit_bvh2(bvh, [&](std::uint32_t prim) { return triangle_box(mesh, prim); }, pool, threads);
+}
+
+void refit(Bvh2& bvh, std::span<const Aabb> prim_boxes, ThreadPool& pool, unsigned threads) {
+  refit_bvh2(bvh, [&](std::uint32_t prim) { return prim_boxes[prim]; }, pool, threads);
 }
 
 template <int N>

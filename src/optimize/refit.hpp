@@ -18,6 +18,9 @@ namespace hitscan {
 /// (a child follows its parent in the array). A spatial-split tree's leaves then bound whole
 /// triangles, not their clipped parts: still exact, looser.
 void refit(Bvh2& bvh, const Mesh& mesh, ThreadPool& pool, unsigned threads);
+/// The same over any primitives, prim_boxes[id] bounding primitive id (the instances of a
+/// top-level tree).
+void refit(Bvh2& bvh, std::span<const Aabb> prim_boxes, ThreadPool& pool, unsigned threads);
 
 /// The same for a wide tree: its Tri4 blocks rewritten from tris (make_triangles(mesh)), the
 /// leaf slots' boxes from the mesh's vertices, then the inner slots and the root box.

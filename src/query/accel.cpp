@@ -21,6 +21,7 @@
 #include "hitscan/version.hpp"
 #include "query/all_hits.hpp"
 #include "query/archive.hpp"
+#include "query/batch_run.hpp"
 #include "query/memory_check.hpp"
 #include "query/point_queries.hpp"
 #include "query/structure.hpp"
@@ -64,6 +65,7 @@ struct Accel::Impl {
 };
 
 Accel::Accel(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+const Structure& accel_structure(const Accel& accel) { return *accel.impl_->structure; }
 Accel::Accel(Accel&&) noexcept = default;
 Accel& Accel::operator=(Accel&&) noexcept = default;
 Accel::~Accel() = default;
@@ -385,50 +387,6 @@ const BuildOptions& Accel::build_options() const { return impl_->options; }
 
 namespace {
 
-// Every ray is checked before any answer is written, in chunks of rays: over the pool for
-// large batches (the check reads as many bytes as the queries, and at 2 threads a serial
-// check took a fifth of the time of camera rays). The error reported is the first one of the
-// lowest chunk with an error, whatever the thread count.
-void validate_batch(const RayBatchView& rays, const char* where, unsigned threads) {
-  constexpr std::size_t grain = std::size_t(1) << 15;
-  if (rays.count <= grain || threads == 1) {
-    for (std::size_t b = 0; b < rays.count; b += grain)
-      validate_rays(rays, where, b, std::min(rays.count, b + grain));
-    return;
-  }
-  std::mutex mutex;
-  std::size_t failed_at = rays.count;
-  std::exception_ptr error;
-  ThreadPool::global().parallel_for(rays.count, grain, threads, [&](std::size_t b, std::size_t e) {
-    try {
-      validate_rays(rays, where, b, e);
-    } catch (const Error&) {
-      const std::lock_guard<std::mutex> lock(mutex);
-      if (b < failed_at) failed_at = b, error = std::current_exception();
-    }
-  });
-  if (error) std::rethrow_exception(error);
-}
-
-// Work items [begin, end) of `grain` over the pool. With an Interrupt, every item checks it
-// first (a thread's range is cut into items even on one thread), and the call throws once
-// stopped.
-template <typename Work>
-void parallel_chunks(std::size_t count, std::size_t grain, const QueryOptions& options,
-                     const char* where, Work work) {
-  if (options.interrupt == nullptr) {
-    ThreadPool::global().parallel_for(count, grain, options.threads, work);
-    return;
-  }
-  const InterruptCheck interrupt(options.interrupt, where);
-  ThreadPool::global().parallel_for(count, grain, options.threads,
-                                    [&](std::size_t begin, std::size_t end) {
-    for (std::size_t b = begin; b < end && !interrupt.stopped(); b += grain)
-      work(b, std::min(end, b + grain));
-  });
-  interrupt.check();
-}
-
 // exclude_prim names a triangle of the mesh or none: any other id is a caller's bug.
 void check_excluded(const RayBatchView& rays, std::size_t triangles, const char* where) {
   if (!rays.exclude_prim) return;
@@ -552,55 +510,9 @@ void Accel::count_hits(const RayBatchView& rays, std::uint32_t* out, Dedup dedup
 
 void Accel::visible(const float* p, const float* q, std::size_t count, float eps, std::uint8_t* out,
                     const QueryOptions& options) const {
-  if (!(eps >= 0.0f && eps < 1.0f))
-    throw Error(ErrorCode::invalid_option,
-                "visible(): eps = " + format_number(eps) + "; expected 0 <= eps < 1");
-  // Each end of the segment p + t (q - p) is trimmed by eps times the magnitude of the
-  // coordinates there (the largest of the point's and of the scene box's): a point computed
-  // on a surface is off it by a few float spacings of those coordinates, whatever the
-  // segment's length. Coincident pairs, and segments shorter than both trims, see each
-  // other: they get an empty interval, which no triangle can occlude.
-  const Vec3f lo = impl_->mesh.bounds_min(), hi = impl_->mesh.bounds_max();
-  const float scene = std::max({std::abs(lo.x), std::abs(lo.y), std::abs(lo.z), std::abs(hi.x),
-                                std::abs(hi.y), std::abs(hi.z)});
-  const double scene_magnitude = std::isfinite(scene) ? scene : 0.0;
-  const auto magnitude = [&](const float* x) {
-    return std::max({double(std::abs(x[0])), double(std::abs(x[1])), double(std::abs(x[2])),
-                     scene_magnitude});
-  };
-  std::vector<float> directions(3 * count), tmin(count), tmax(count);
-  for (std::size_t i = 0; i < count; ++i) {
-    for (int k = 0; k < 3; ++k) {
-      if (!std::isfinite(p[3 * i + k]) || !std::isfinite(q[3 * i + k]))
-        throw Error(ErrorCode::non_finite,
-                    std::string("visible(): ") + (std::isfinite(p[3 * i + k]) ? "q[" : "p[") +
-                        std::to_string(i) + "] = " +
-                        format_point((std::isfinite(p[3 * i + k]) ? q : p) + 3 * i) +
-                        "; expected finite coordinates");
-      directions[3 * i + k] = q[3 * i + k] - p[3 * i + k];
-    }
-    // Finite points can still be too far apart for float (e.g. -3e38 and 3e38).
-    if (!std::isfinite(directions[3 * i]) || !std::isfinite(directions[3 * i + 1]) ||
-        !std::isfinite(directions[3 * i + 2]))
-      throw Error(ErrorCode::non_finite,
-                  "visible(): q[" + std::to_string(i) + "] - p[" + std::to_string(i) + "] = " +
-                      format_point(directions.data() + 3 * i) +
-                      " overflows float32; expected points less than 3.4e38 apart per axis");
-    // Coincident, or closer than the shortest direction a query takes: nothing lies between.
-    const float* d = directions.data() + 3 * i;
-    if (largest_component(d) < min_direction_component) {
-      directions[3 * i] = 1.0f;
-      tmin[i] = 0.0f, tmax[i] = 0.0f;
-      continue;
-    }
-    const double length = std::sqrt(double(d[0]) * d[0] + double(d[1]) * d[1] + double(d[2]) * d[2]);
-    const double t0 = eps * magnitude(p + 3 * i) / length;
-    const double t1 = 1.0 - eps * magnitude(q + 3 * i) / length;
-    tmin[i] = t0 < t1 ? float(t0) : 0.0f;
-    tmax[i] = t0 < t1 ? float(t1) : 0.0f;
-  }
-  const RayBatchView rays{p, directions.data(), tmin.data(), 1, tmax.data(), 1, count};
-  occluded(rays, out, options);
+  const SegmentRays segments(p, q, count, eps, impl_->mesh.bounds_min(), impl_->mesh.bounds_max(),
+                             "visible()");
+  occluded(segments.rays(p), out, options);
   for (std::size_t i = 0; i < count; ++i) out[i] = out[i] ? 0 : 1;
 }
 

@@ -132,6 +132,10 @@ inline void check_loaded(ByteReader& in, const char* what, const std::string& wh
   if (!why.empty()) in.fail(what, "is not a valid tree for the mesh (" + why + ")");
 }
 
+/// The structure an Accel queries (Instances traces its meshes through it ray by ray). Valid
+/// until the Accel's next update().
+const Structure& accel_structure(const Accel& accel);
+
 /// Every structure, in the order tests, benchmarks and the CLI list them.
 const std::vector<StructureEntry>& registry();
 

@@ -25,7 +25,7 @@ ALLOWED = {
 # API of a built structure (Accel) only for the query layer, which implements it.
 PUBLIC_FOR_ALL = {"hitscan/types.hpp", "hitscan/error.hpp", "hitscan/options.hpp",
                   "hitscan/mesh.hpp", "hitscan/version.hpp"}
-PUBLIC_ALLOWED = {m: PUBLIC_FOR_ALL | ({"hitscan/accel.hpp", "hitscan/hitscan.hpp"}
+PUBLIC_ALLOWED = {m: PUBLIC_FOR_ALL | ({"hitscan/accel.hpp", "hitscan/hitscan.hpp", "hitscan/instances.hpp"}
                                        if m == "query" else set()) for m in ALLOWED}
 INCLUDE = re.compile(r'^\s*#\s*include\s*"([^"]+)"', re.M)
 
