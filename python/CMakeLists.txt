@@ -16,6 +16,7 @@ nanobind_add_module(_core STABLE_ABI NB_STATIC
   bindings/bind_errors.cpp
   bindings/bind_mesh.cpp
   bindings/bind_accel.cpp
+  bindings/bind_instances.cpp
   bindings/python_call.cpp)
 target_link_libraries(_core PRIVATE hitscan::hitscan)
 install(TARGETS _core LIBRARY DESTINATION hitscan)

@@ -100,6 +100,27 @@ nb::object get_build_option(const BuildOptions& options, const BuildOptionField&
 
 }  // namespace
 
+Rebuild rebuild_policy(const std::string& name, const char* where) {
+  if (name == "auto") return Rebuild::automatic;
+  if (name == "never") return Rebuild::never;
+  if (name == "always") return Rebuild::always;
+  throw Error(ErrorCode::invalid_option, std::string(where) + ": rebuild = '" + name +
+                                             "'; expected 'auto', 'never' or 'always'");
+}
+
+nb::dict update_report(const UpdateReport& r) {
+  nb::dict d;
+  d["refitted"] = r.refitted;
+  d["rebuilt"] = r.rebuilt;
+  d["refit_sah_cost"] = r.refitted ? nb::cast(r.refit_sah_cost) : nb::none();
+  d["refit_sah_growth"] = r.refitted ? nb::cast(r.refit_sah_growth) : nb::none();
+  d["sah_cost"] = r.sah_cost;
+  d["build_sah_cost"] = r.build_sah_cost;
+  d["sah_growth"] = r.sah_growth;
+  d["seconds"] = r.seconds;
+  return d;
+}
+
 void bind_accel(nb::module_& m) {
   m.def("structures", &structures, "Names of every structure that can be built here.");
   m.def(
@@ -368,28 +389,14 @@ void bind_accel(nb::module_& m) {
           [](Accel& self, const Mesh& mesh, const std::string& rebuild, double max_sah_growth,
              unsigned threads) {
             UpdateOptions options;
-            if (rebuild == "auto") options.rebuild = Rebuild::automatic;
-            else if (rebuild == "never") options.rebuild = Rebuild::never;
-            else if (rebuild == "always") options.rebuild = Rebuild::always;
-            else
-              throw Error(ErrorCode::invalid_option, "update(): rebuild = '" + rebuild +
-                                                         "'; expected 'auto', 'never' or 'always'");
+            options.rebuild = rebuild_policy(rebuild, "update()");
             options.max_sah_growth = max_sah_growth;
             options.threads = threads;
             PythonCall call("update()");
             options.interrupt = call.interrupt();
             UpdateReport r;
             call.run([&] { r = self.update(mesh, options); });
-            nb::dict d;
-            d["refitted"] = r.refitted;
-            d["rebuilt"] = r.rebuilt;
-            d["refit_sah_cost"] = r.refitted ? nb::cast(r.refit_sah_cost) : nb::none();
-            d["refit_sah_growth"] = r.refitted ? nb::cast(r.refit_sah_growth) : nb::none();
-            d["sah_cost"] = r.sah_cost;
-            d["build_sah_cost"] = r.build_sah_cost;
-            d["sah_growth"] = r.sah_growth;
-            d["seconds"] = r.seconds;
-            return d;
+            return update_report(r);
           },
           nb::arg("mesh"), nb::arg("rebuild") = "auto", nb::arg("max_sah_growth") = 1.5,
           nb::arg("threads") = 0)

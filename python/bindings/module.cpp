@@ -10,5 +10,6 @@ NB_MODULE(_core, m) {
   hitscan_py::bind_errors(m);
   hitscan_py::bind_mesh(m);
   hitscan_py::bind_accel(m);
+  hitscan_py::bind_instances(m);
   hitscan_py::stop_calls_at_exit();
 }

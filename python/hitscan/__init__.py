@@ -8,6 +8,7 @@
     near = scene.closest_points(points)                  # near.point, near.distance, ...
     blocked = scene.occluded(origins, directions, tmax=dist)
     seen = scene.visible(p, q)
+    forest = hitscan.build_instances([tree, rock], transforms, mesh_index)  # placed meshes
     F, stderr = hitscan.view_factors(mesh, groups)      # between groups of triangles
     b = hitscan.solve_radiosity(F, emission, reflectance).radiosity
     image = hitscan.render("cornell", mode="path", samples=64)   # (H, W, 3) uint8
@@ -29,6 +30,7 @@ from .io import load
 # The rest is imported when first used, so that `import hitscan` loads the core alone (numpy
 # and the extension): name -> the module that defines it (a subpackage: the name is it).
 _LAZY = {"HitList": "surface", "ClosestPoints": "surface",
+         "build_instances": "instances", "Instances": "instances", "InstanceHits": "instances",
          "render": "render", "radiometry": "radiometry", "bench": "bench",
          "camera": "render.camera", "cost_model": "bench.cost_model",
          "solve_radiosity": "radiometry.radiosity", "view_factors": "radiometry.viewfactor",
@@ -52,8 +54,8 @@ def __dir__():
     return sorted(set(globals()) | set(_LAZY))
 
 
-__all__ = ["ClosestPoints", "HitList", "HitscanError", "Hits", "Mesh", "Scene",
-           "TraversalCounters", "bench", "build",
+__all__ = ["ClosestPoints", "HitList", "HitscanError", "Hits", "InstanceHits", "Instances",
+           "Mesh", "Scene", "TraversalCounters", "bench", "build", "build_instances",
            "camera", "cost_model", "kernels", "load", "load_scene", "presets", "radiometry",
            "render", "render_timed",
            "save_linear", "save_png", "SceneDescription", "solve_radiosity",

@@ -386,28 +386,10 @@ class Scene:
 
     def _rays(self, where: str, origins: Any, directions: Any, tmin: Any, tmax: Any,
               invalid: str = "raise", include_start: bool = False):
-        """The rays as the core reads them, and the indices of the invalid ones, which with
-        invalid="miss" are replaced by rays with an empty interval (they hit nothing)."""
-        o = self._points(where, "origins", origins)
-        d = _ray_rows(where, "directions", directions, len(o))
-        t0 = _interval_bound(where, "tmin", tmin, len(o))
-        t1 = _interval_bound(where, "tmax", tmax, len(o))
-        if not isinstance(include_start, (bool, np.bool_)):
-            raise HitscanError(f"{where}: include_start = {include_start!r}; expected True or "
-                               "False")
-        if invalid == "raise":
-            return (o, d, t0, t1), None
-        if invalid != "miss":
-            raise HitscanError(f"{where}: invalid = {invalid!r}; expected \"raise\" or \"miss\"")
-        bad = invalid_rays(o, d, t0, t1)
-        index = np.flatnonzero(bad)
-        if len(index):
-            o, d = o.copy(), d.copy()
-            o[index], d[index] = 0.0, (1.0, 0.0, 0.0)
-            t0 = np.broadcast_to(t0, len(o)).copy()
-            t1 = np.broadcast_to(t1, len(o)).copy()
-            t0[index], t1[index] = 0.0, 0.0
-        return (o, d, t0, t1), index
+        """The rays as the core reads them (origins in its coordinates) and the invalid ones
+        (see prepare_rays)."""
+        return prepare_rays(where, self._points(where, "origins", origins), directions, tmin,
+                            tmax, invalid, include_start)
 
     def _points(self, where: str, name: str, value: Any, count: int | None = None):
         """Points (ray origins, query points) in the core's coordinates: translated by the
@@ -765,6 +747,33 @@ def open_scene(path: Any, mesh: Any = None, *, threads: int | None = None) -> Sc
 
 def _scene_from_bytes(data: bytes) -> Scene:
     return Scene._from_accel(_core.Accel.from_bytes(data, None, 0))
+
+
+def prepare_rays(where: str, origins: np.ndarray, directions: Any, tmin: Any, tmax: Any,
+                 invalid: str = "raise", include_start: bool = False):
+    """The rays as the core reads them, from (N, 3) float32 origins, and the indices of the
+    invalid ones, which with invalid="miss" are replaced by rays with an empty interval (they
+    hit nothing)."""
+    o = origins
+    d = _ray_rows(where, "directions", directions, len(o))
+    t0 = _interval_bound(where, "tmin", tmin, len(o))
+    t1 = _interval_bound(where, "tmax", tmax, len(o))
+    if not isinstance(include_start, (bool, np.bool_)):
+        raise HitscanError(f"{where}: include_start = {include_start!r}; expected True or "
+                           "False")
+    if invalid == "raise":
+        return (o, d, t0, t1), None
+    if invalid != "miss":
+        raise HitscanError(f"{where}: invalid = {invalid!r}; expected \"raise\" or \"miss\"")
+    bad = invalid_rays(o, d, t0, t1)
+    index = np.flatnonzero(bad)
+    if len(index):
+        o, d = o.copy(), d.copy()
+        o[index], d[index] = 0.0, (1.0, 0.0, 0.0)
+        t0 = np.broadcast_to(t0, len(o)).copy()
+        t1 = np.broadcast_to(t1, len(o)).copy()
+        t0[index], t1[index] = 0.0, 0.0
+    return (o, d, t0, t1), index
 
 
 def _exclude_prim(where: str, value: Any, count: int) -> np.ndarray | None:
