@@ -745,6 +745,20 @@ def open_scene(path: Any, mesh: Any = None, *, threads: int | None = None) -> Sc
     return scene
 
 
+#: The first bytes of every file Scene.save() writes (query/accel.cpp's scene_magic).
+SAVED_SCENE_MAGIC = b"hitscan\x1a"
+
+
+def is_saved_scene(path: Any) -> bool:
+    """Whether path is a file that starts as Scene.save()'s files do (what hitscan.open
+    reads; whether the rest is sound, open() checks)."""
+    try:
+        with open(os.fspath(path), "rb") as f:
+            return f.read(len(SAVED_SCENE_MAGIC)) == SAVED_SCENE_MAGIC
+    except (OSError, TypeError):
+        return False
+
+
 def _scene_from_bytes(data: bytes) -> Scene:
     return Scene._from_accel(_core.Accel.from_bytes(data, None, 0))
 

@@ -18,7 +18,8 @@ import warnings
 DEFAULT_SCENE = "bunny"
 #: render --mode radiosity: rays per patch for the view factors.
 RADIOSITY_SAMPLES = 4096
-SCENE_HELP = 'mesh file (PLY, OBJ, GLB, STL, OFF, ...); "bunny" (the default) is the bundled bunny'
+SCENE_HELP = ('mesh file (PLY, OBJ, GLB, STL, OFF, ...), or a saved scene (hitscan build -o): its '
+              'mesh, and its tree as built; "bunny" (the default) is the bundled bunny')
 
 
 class UsageError(Exception):
@@ -473,9 +474,25 @@ def _default_samples() -> int:
 
 
 def _load(path):
+    """The mesh of a mesh file, or of a saved scene."""
+    saved = _open_saved(path)
+    if saved is not None:
+        return saved[1].mesh
     from .io import load
 
     return load(path)
+
+
+def _open_saved(path):
+    """(label, scene, seconds) for a saved scene (hitscan build -o), None for anything else:
+    the scene as it was built, measured and drawn without a build."""
+    from .api import is_saved_scene, open_scene
+
+    if not is_saved_scene(path):
+        return None
+    start = time.perf_counter()
+    scene = open_scene(path)
+    return f"{scene.structure} (saved)", scene, time.perf_counter() - start
 
 
 def _cmd_build(args) -> int:
@@ -521,13 +538,24 @@ def _cmd_render(args) -> int:
     if args.linear and os.path.splitext(args.linear)[1].lower() not in (".exr", ".npy"):
         raise UsageError(f"render: --linear {args.linear!r}: expected a .exr or .npy file name")
     viewpoint = None if args.camera is None else parse_viewpoint(args.camera, args.scene)
-    desc = load_scene(args.scene)
+    saved = _open_saved(args.scene)
+    if saved:
+        from .render.scene_file import scene_from_mesh
+
+        stem = os.path.splitext(os.path.basename(str(args.scene)))[0]
+        desc = scene_from_mesh(saved[1].mesh, stem, str(args.scene))
+    else:
+        desc = load_scene(args.scene)
     if viewpoint is None and args.camera == "outside":
         desc.camera = None
     progress = sys.stderr.isatty() and not args.no_progress
     start = time.perf_counter()
-    scene = build(desc.mesh, structure=args.structure, threads=args.threads, progress=progress)
-    build_s = time.perf_counter() - start
+    if saved and args.structure in (None, saved[1].structure):
+        scene, build_s = saved[1], saved[2]  # the saved tree: opened, not built
+    else:
+        scene = build(desc.mesh, structure=args.structure, threads=args.threads,
+                      progress=progress)
+        build_s = time.perf_counter() - start
     if isinstance(viewpoint, str):  # auto, framing: placed with the mesh (probes through scene)
         from .render.camera import resolve_viewpoint
 
@@ -554,7 +582,8 @@ def _cmd_render(args) -> int:
     height, width = res.image.shape[:2]
     print(f"{args.output}: {width}x{height}, {args.mode}"
           f"{f', {res.samples} samples/pixel' if args.mode in ('whitted', 'ao', 'path') else ''}"
-          f", {scene.structure}, {desc.mesh.triangle_count:,} triangles; build {build_s:.3f} s; "
+          f", {scene.structure}, {desc.mesh.triangle_count:,} triangles; "
+          f"{'opened' if saved and scene is saved[1] else 'build'} {build_s:.3f} s; "
           f"{res.rays:,} rays in {res.seconds:.3f} s = "
           f"{res.rays / max(res.seconds, 1e-9) / 1e6:.2f} MRays/s")
     if res.query_seconds > 0:
@@ -647,10 +676,12 @@ def _cmd_stats(args) -> int:
         raise UsageError("stats: --structure and --structures need at least one name")
     _check_structures("stats", names)
     options = _build_options("stats", args)
-    mesh = _load(args.scene)
+    saved = _open_saved(args.scene)
+    mesh = saved[1].mesh if saved else _load(args.scene)
+    opened = {saved[0]: saved[1:]} if saved else None
     result = collect(mesh, names or None, options, threads=args.threads,
                      name=os.path.basename(str(args.scene)),
-                     progress=sys.stderr.isatty() and not args.no_progress)
+                     progress=sys.stderr.isatty() and not args.no_progress, opened=opened)
     print(format_table(result))
     if args.json:
         _write_json(args.json, result)
@@ -683,7 +714,10 @@ def _cmd_bench(args) -> int:
                              f"expected some of {', '.join(EMBREE3_QUALITIES)}")
     if not qualities:
         raise UsageError("bench: --embree3-quality needs at least one quality")
-    mesh = _load(args.scene)
+    saved = _open_saved(args.scene)
+    mesh = saved[1].mesh if saved else _load(args.scene)
+    # A saved scene is measured as it was built, alone unless --structures names others.
+    structures = args.structures or ([] if saved else default_structures(mesh))
     if "embree" in compare:
         ok, why = embree_status()
         if not ok:
@@ -702,13 +736,14 @@ def _cmd_bench(args) -> int:
             print(f"hitscan: warning: tinybvh: {why}; continuing without tinybvh",
                   file=sys.stderr)
     start = time.perf_counter()
-    result = run_bench(mesh, args.structures or default_structures(mesh), args.kinds or KINDS,
+    result = run_bench(mesh, structures, args.kinds or KINDS,
                        args.repeat, args.threads, False, args.size,
                        progress=sys.stderr.isatty() and not args.no_progress,
                        camera=args.camera.strip() if args.camera.strip() in NAMED_VIEWPOINTS
                        else viewpoint,  # a name, so that the JSON records which one was asked
                        name=os.path.basename(str(args.scene)), build_options=options,
-                       compare=compare, embree3_quality=qualities)
+                       compare=compare, embree3_quality=qualities,
+                       opened={saved[0]: saved[1:]} if saved else None)
     result["wall_seconds"] = time.perf_counter() - start
     print(format_tables(result))
     print(f"\nbench took {result['wall_seconds']:.1f} s")

@@ -238,3 +238,20 @@ def test_thousands_of_instances_store_one_mesh(rng):
                         np.tile([1.0, 0.0, 0.0], (16, 1)))
     np.testing.assert_array_equal(h.instance, 16 * np.arange(16) + 7)
     np.testing.assert_allclose(h.t, 4.0, atol=1e-5)
+
+
+def test_the_instancing_benchmark_compares_with_the_flattened_scene():
+    trimesh = pytest.importorskip("trimesh")
+    from hitscan.bench.instances import format_instances, run_instances_bench
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    result = run_instances_bench(hitscan.Mesh(sphere.vertices, sphere.faces), counts=(1, 9),
+                                 image=24, repeat=1, name="sphere")
+    one, nine = result["rows"]
+    assert nine["triangles"] == 9 * 1280 + 2
+    assert nine["memory_bytes"] < nine["flat_memory_bytes"] / 4
+    assert nine["flat_agreement"] > 0.99 and nine["hit_share"] > 0.99
+    for row in result["rows"]:
+        for kind in ("camera", "diffuse", "shadow"):
+            assert row[f"{kind}_mrays"] > 0 and row[f"flat_{kind}_mrays"] > 0
+    text = format_instances(result)
+    assert "sphere (1,280 triangles)" in text and len(text.splitlines()) == 6

@@ -1,6 +1,7 @@
 """Scene.save / hitscan.open / pickling: the loaded scene answers as the saved one; bad files
 are refused with their reason."""
 
+import json
 import pickle
 
 import numpy as np
@@ -118,3 +119,42 @@ def test_the_build_command_saves_what_open_reads(tmp_path):
     assert scene.mesh.triangle_count == 320
     assert main(["build", str(ply), "-o", str(out), "--structure", "nope"]) == 2
     assert main(["build", str(tmp_path / "missing.ply"), "-o", str(out)]) == 2
+
+
+def test_stats_bench_render_and_info_take_a_saved_scene(tmp_path, capsys):
+    from hitscan.cli import main
+    ply = tmp_path / "sphere.ply"
+    trimesh.creation.icosphere(subdivisions=3).export(ply)
+    out = tmp_path / "sphere.hsc"
+    assert main(["build", str(ply), "-o", str(out), "--structure", "bvh2.sweep"]) == 0
+    capsys.readouterr()
+    # stats and bench measure the saved tree as it was built, without building it again.
+    assert main(["stats", str(out), "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    assert "bvh2.sweep (saved)" in text and "1,280 triangles" in text
+    assert "bvh8" not in text  # nothing else unless asked for
+    assert main(["stats", str(out), "--structures", "bvh8", "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    assert "bvh2.sweep (saved)" in text and "bvh8 " in text
+    js = tmp_path / "bench.json"
+    assert main(["bench", str(out), "--size", "32x24", "--repeat", "1", "--threads", "1",
+                 "--kinds", "primary,shadow", "--json", str(js), "--no-progress"]) == 0
+    result = json.loads(js.read_text())
+    assert [r["structure"] for r in result["results"]] == ["bvh2.sweep (saved)"]
+    assert result["agreement"]["bvh2.sweep (saved)"]["primary"]["prim"] == 1.0
+    capsys.readouterr()
+    # render opens it (the saved structure), or builds another one asked for.
+    png = tmp_path / "r.png"
+    assert main(["render", str(out), "-o", str(png), "--size", "40x30", "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    assert "bvh2.sweep" in text and "opened" in text and png.is_file()
+    assert main(["render", str(out), "-o", str(png), "--size", "40x30", "--structure", "bvh4",
+                 "--no-progress"]) == 0
+    assert "bvh4" in capsys.readouterr().out
+    assert main(["info", str(out)]) == 0
+    assert "1,280" in capsys.readouterr().out
+    # A corrupted saved file is refused with the reason, as hitscan.open refuses it.
+    bad = tmp_path / "bad.hsc"
+    bad.write_bytes(out.read_bytes()[:200])
+    assert main(["stats", str(bad), "--no-progress"]) == 2
+    assert "truncated" in capsys.readouterr().err

@@ -453,10 +453,11 @@ def embree3_qualities(quality) -> list[str]:
     return names
 
 
-def _check(mesh, structures, kinds, repeat, threads, size, compare=(), quality="medium"):
+def _check(mesh, structures, kinds, repeat, threads, size, compare=(), quality="medium",
+           check_names=True):
     if not structures:
         raise HitscanError("bench: no structures given")
-    for s in structures:
+    for s in structures if check_names else ():
         try:
             parse_structure(s)
         except HitscanError as e:
@@ -621,7 +622,7 @@ def counted_cost(scene, rs, threads=None) -> dict:
 def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0),
               compare_embree: bool = False, size=(1024, 768), progress: bool = False,
               camera="auto", name: str | None = None, build_options: dict | None = None,
-              compare=(), embree3_quality="medium") -> dict:
+              compare=(), embree3_quality="medium", opened: dict | None = None) -> dict:
     """Measure every structure (at each thread count) and, optionally, peers on the same rays.
 
     mesh: a hitscan.Mesh. structures: names (default: default_structures(mesh)). kinds: ray
@@ -638,15 +639,19 @@ def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0
     "tinybvh" (the driver's layouts and builds at every thread count); compare_embree=True is
     compare=["embree"]. embree3_quality: the Embree 3 driver's build qualities, "medium",
     "medium,high" or a list (low, medium, high), each run in turn. Peers that are missing or
-    fail are reported as not measured, with the reason. Returns a JSON-ready dict.
+    fail are reported as not measured, with the reason. opened: {label: (scene, seconds)} of
+    scenes read from saved files (hitscan.open), measured first as they are, without a build,
+    their open time in place of a build's. Returns a JSON-ready dict.
     """
     tqdm = require("tqdm", "run_bench()").tqdm
 
     structures = list(default_structures(mesh) if structures is None else structures)
+    opened = dict(opened or {})
     kinds = [k for k in KINDS if k in kinds]  # canonical order
     size = (int(size[0]), int(size[1]))
     compare = list(dict.fromkeys([EMBREE] * bool(compare_embree) + list(compare or ())))
-    _check(mesh, structures, kinds, repeat, threads, size, compare, embree3_quality)
+    _check(mesh, structures or list(opened), kinds, repeat, threads, size, compare,
+           embree3_quality, check_names=bool(structures))
     qualities = embree3_qualities(embree3_quality)
     options = build_kwargs(build_options)
     repeat = int(repeat)
@@ -658,7 +663,8 @@ def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0
     mi_ok, mi_info = mitsuba_status() if want_mitsuba else (False, "not requested")
     tb_ok, tb_info, tb_about = tinybvh_status() if want_tinybvh else (False, "not requested", {})
 
-    steps = (len(structures) * len(thread_counts) * (1 + len(kinds)) + 3 + 2 * len(structures)
+    measured = list(opened) + structures
+    steps = (len(measured) * len(thread_counts) * (1 + len(kinds)) + 3 + 2 * len(measured)
              + (1 + len(kinds) if embree_ok else 0) + (len(qualities) if e3_ok else 0)
              + (1 if tb_ok else 0) + (len(thread_counts) * (1 + len(kinds)) if mi_ok else 0))
     bar = tqdm(total=steps, desc="rays", file=sys.stderr, disable=not progress, leave=False,
@@ -698,7 +704,7 @@ def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0
 
     naive_rays = max(1, int(NAIVE_PAIRS // max(mesh.triangle_count, 1)))
     rows, agree, cost = [], {}, {}
-    for name_ in structures:
+    for name_ in measured:
         timed_sets = ray_sets
         if name_ == "naive":
             timed_sets = {k: rs.strided(naive_rays) for k, rs in ray_sets.items()}
@@ -711,7 +717,10 @@ def run_bench(mesh, structures=None, kinds=KINDS, repeat: int = 5, threads=(1, 0
                 structure, sources = parse_structure(name_)
                 scene = build(mesh, structure=structure, threads=t, **{**options, **sources})
 
-            build_s = _median_seconds(build_once, repeat, warmup=False)
+            if name_ in opened:  # read from a saved file: its open time, not a build's
+                scene, build_s = opened[name_]
+            else:
+                build_s = _median_seconds(build_once, repeat, warmup=False)
             bar.update(1)
             bar.set_description(f"{name_} stats, {t} thr")
             stats = scene.stats()  # the first call computes EPO; not part of the build time

@@ -90,29 +90,37 @@ def costs_text(rows) -> str:
 
 
 def collect(mesh, structures=None, options: dict | None = None, threads: int = 0,
-            name: str | None = None, progress: bool = False) -> dict:
+            name: str | None = None, progress: bool = False, opened: dict | None = None) -> dict:
     """Build each structure (default: default_structures()) with the same build options and
     return its build time and tree quality, JSON-ready.
 
     options: any of BUILD_OPTIONS (None values ignored), applied to every structure.
-    progress: a bar over the structures on stderr, and one per stage of each build (tqdm)."""
-    structures = list(default_structures() if structures is None else structures)
+    progress: a bar over the structures on stderr, and one per stage of each build (tqdm).
+    opened: {label: (scene, seconds)} of scenes read from saved files (hitscan.open), listed
+    first, as they are, with their open time (build_seconds is the saved build's)."""
+    opened = dict(opened or {})
+    structures = list(default_structures() if structures is None and not opened
+                      else structures or [])
     kwargs = build_kwargs(options)
     rows = []
     bar = None
     if progress:
         tqdm = require("tqdm", "stats progress bars").tqdm
 
-        bar = tqdm(total=len(structures), desc="stats", unit="structure", file=sys.stderr,
+        bar = tqdm(total=len(opened) + len(structures), desc="stats", unit="structure",
+                   file=sys.stderr,
                    leave=False)
-    for s in structures:
+    for s in list(opened) + structures:
         if bar is not None:
             bar.set_description(f"stats: {s}")
         start = time.perf_counter()
-        structure, sources = parse_structure(s)
-        scene = build(mesh, structure=structure, threads=threads, **{**kwargs, **sources},
-                      progress=BuildBar("  ") if bar is not None else None)
-        wall = time.perf_counter() - start
+        if s in opened:
+            scene, wall = opened[s]
+        else:
+            structure, sources = parse_structure(s)
+            scene = build(mesh, structure=structure, threads=threads, **{**kwargs, **sources},
+                          progress=BuildBar("  ") if bar is not None else None)
+            wall = time.perf_counter() - start
         start = time.perf_counter()
         if bar is not None:
             bar.set_description(f"stats: {s} EPO")
