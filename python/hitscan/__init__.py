@@ -32,6 +32,7 @@ from .io import load
 _LAZY = {"HitList": "surface", "ClosestPoints": "surface",
          "build_instances": "instances", "Instances": "instances", "InstanceHits": "instances",
          "render": "render", "radiometry": "radiometry", "bench": "bench",
+         "distributed": "distributed",
          "camera": "render.camera", "cost_model": "bench.cost_model",
          "solve_radiosity": "radiometry.radiosity", "view_factors": "radiometry.viewfactor",
          "render_timed": "render.renderer", "save_linear": "render.renderer",
@@ -56,7 +57,7 @@ def __dir__():
 
 __all__ = ["ClosestPoints", "HitList", "HitscanError", "Hits", "InstanceHits", "Instances",
            "Mesh", "Scene", "TraversalCounters", "bench", "build", "build_instances",
-           "camera", "cost_model", "kernels", "load", "load_scene", "presets", "radiometry",
+           "camera", "cost_model", "distributed", "kernels", "load", "load_scene", "presets", "radiometry",
            "render", "render_timed",
            "save_linear", "save_png", "SceneDescription", "solve_radiosity",
            "structure_availability", "structures", "TreeBoxes", "view_factors", "__version__"]

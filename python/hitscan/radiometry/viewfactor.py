@@ -391,48 +391,101 @@ class _Sums:
     def row_estimate(self):
         return self._stats(self.count, self.row_sum, self.row_squares)
 
+    def add(self, part: dict) -> None:
+        """A block's sums (_ray_block, _area_block), added where they belong. Blocks are
+        added in the same order wherever they were computed, so the sums are bitwise the
+        same on one machine and on a cluster."""
+        first, stop = part["range"]
+        if part["method"] == "rays":
+            self.sum[first:stop] += part["total"]
+            self.squares[first:stop] += part["squares"]
+            self.count[first:stop] += part["n"]
+            self.row_sum[first:stop] += part["row_sum"]
+            self.row_squares[first:stop] += part["row_squares"]
+        else:
+            self.sum.reshape(-1)[first:stop] += part["total"]
+            self.squares.reshape(-1)[first:stop] += part["squares"]
+            if part["last"]:
+                self.count += part["n"]
 
-def _ray_round(scene, sampler, patch_of, normals, patches, n, rng, two_sided, offset, threads,
-               sums: _Sums):
-    """n cosine-distributed rays from every patch (two-sided: n pairs, one ray from each
-    face, the second the first mirrored through the surface)."""
+
+@dataclass
+class _Context:
+    """What every block of samples needs, built once (and shipped once to each worker of a
+    cluster): the scene, the patches and their sampler, and the options."""
+
+    scene: Any
+    patches: Patches
+    sampler: PatchSampler
+    normals: np.ndarray | None
+    offset: float
+    two_sided: bool
+    method: str
+    seed: int
+
+
+def _blocks(ctx: _Context, n: int) -> list[tuple[int, int]]:
+    """The blocks of one round of n samples per entry: source patch ranges (rays) or ranges
+    of ordered patch pairs (area), each about BATCH queries."""
+    p_count = len(ctx.patches)
+    if ctx.method == "rays":
+        per_call = max(1, BATCH // (n * (2 if ctx.two_sided else 1)))
+        total = p_count
+    else:
+        per_call = max(1, BATCH // n)
+        total = p_count * p_count
+    return [(first, min(first + per_call, total)) for first in range(0, total, per_call)]
+
+
+def _block(ctx: _Context, round_index: int, block_index: int, first: int, stop: int, n: int,
+           threads) -> dict:
+    """The sums of one block, from its own random stream (the seed, the round and the
+    block): the same numbers wherever and in whatever order blocks are computed."""
+    rng = np.random.default_rng([ctx.seed, round_index, block_index])
+    if ctx.method == "rays":
+        return _ray_block(ctx, first, stop, n, rng, threads)
+    return _area_block(ctx, first, stop, n, rng, threads)
+
+
+def _ray_block(ctx: _Context, first: int, stop: int, n: int, rng, threads) -> dict:
+    """n cosine-distributed rays from each patch in [first, stop) (two-sided: n pairs, one
+    ray from each face, the second the first mirrored through the surface)."""
+    sampler, patches, scene = ctx.sampler, ctx.patches, ctx.scene
     p_count = len(patches)
-    per_call = max(1, BATCH // (n * (2 if two_sided else 1)))
-    for first in range(0, p_count, per_call):
-        source = np.arange(first, min(first + per_call, p_count))
-        rows = np.repeat(source, n)
-        points, k = sampler.stratified(source, n, rng)
-        normal = np.take(sampler.normal, k, axis=0)
-        u = stratified_square(len(source), n, rng).reshape(-1, 2)
-        d = cosine_directions(normal, u[:, 0], u[:, 1],
-                              basis=(np.take(sampler.basis[0], k, axis=0),
-                                     np.take(sampler.basis[1], k, axis=0)))
-        hit = _first_patch(scene, points + offset * normal, d, patch_of, normals, two_sided,
-                           threads)
-        values = [hit]
-        if two_sided:  # the same ray mirrored through the surface leaves from the back
-            back = d - 2 * np.sum(d * normal, axis=1, keepdims=True) * normal
-            values.append(_first_patch(scene, points - offset * normal, back, patch_of,
-                                       normals, two_sided, threads))
-        # Entry (source row r, patch j) of this call's block of rows is r * p_count + j.
-        local = rows - first
-        block = len(source) * p_count
-        total = np.zeros(block)
-        for h in values:
-            ok = h >= 0
-            total += np.bincount(local[ok] * p_count + h[ok], minlength=block)
-        squares = total.copy()
-        row_value = sum((h >= 0).astype(np.float64) for h in values)
-        if two_sided:  # a sample that sees j from both faces counts 2, its square 4
-            same = (values[0] >= 0) & (values[0] == values[1])
-            squares += 2 * np.bincount(local[same] * p_count + values[0][same],
-                                       minlength=block)
-        sums.sum[source] += total.reshape(len(source), p_count)
-        sums.squares[source] += squares.reshape(len(source), p_count)
-        sums.count[source] += n
-        sums.row_sum[source] += np.bincount(local, weights=row_value, minlength=len(source))
-        sums.row_squares[source] += np.bincount(local, weights=row_value ** 2,
-                                                minlength=len(source))
+    source = np.arange(first, stop)
+    rows = np.repeat(source, n)
+    points, k = sampler.stratified(source, n, rng)
+    normal = np.take(sampler.normal, k, axis=0)
+    u = stratified_square(len(source), n, rng).reshape(-1, 2)
+    d = cosine_directions(normal, u[:, 0], u[:, 1],
+                          basis=(np.take(sampler.basis[0], k, axis=0),
+                                 np.take(sampler.basis[1], k, axis=0)))
+    patch_of, normals, two_sided, offset = (patches.triangle_patch, ctx.normals,
+                                            ctx.two_sided, ctx.offset)
+    hit = _first_patch(scene, points + offset * normal, d, patch_of, normals, two_sided,
+                       threads)
+    values = [hit]
+    if two_sided:  # the same ray mirrored through the surface leaves from the back
+        back = d - 2 * np.sum(d * normal, axis=1, keepdims=True) * normal
+        values.append(_first_patch(scene, points - offset * normal, back, patch_of,
+                                   normals, two_sided, threads))
+    # Entry (source row r, patch j) of this block of rows is r * p_count + j.
+    local = rows - first
+    block = len(source) * p_count
+    total = np.zeros(block)
+    for h in values:
+        ok = h >= 0
+        total += np.bincount(local[ok] * p_count + h[ok], minlength=block)
+    squares = total.copy()
+    row_value = sum((h >= 0).astype(np.float64) for h in values)
+    if two_sided:  # a sample that sees j from both faces counts 2, its square 4
+        same = (values[0] >= 0) & (values[0] == values[1])
+        squares += 2 * np.bincount(local[same] * p_count + values[0][same], minlength=block)
+    return {"method": "rays", "range": (first, stop), "n": n,
+            "total": total.reshape(len(source), p_count),
+            "squares": squares.reshape(len(source), p_count),
+            "row_sum": np.bincount(local, weights=row_value, minlength=len(source)),
+            "row_squares": np.bincount(local, weights=row_value ** 2, minlength=len(source))}
 
 
 def _first_patch(scene, origins, directions, patch_of, normals, two_sided, threads):
@@ -450,39 +503,37 @@ def _first_patch(scene, origins, directions, patch_of, normals, two_sided, threa
     return patch
 
 
-def _area_round(scene, sampler, patches, n, rng, two_sided, offset, threads, sums: _Sums):
-    """n point pairs for every ordered pair of patches."""
+def _area_block(ctx: _Context, first: int, stop: int, n: int, rng, threads) -> dict:
+    """n point pairs for every ordered pair of patches in [first, stop) (pair i * P + j)."""
+    sampler, patches, scene = ctx.sampler, ctx.patches, ctx.scene
+    two_sided, offset = ctx.two_sided, ctx.offset
     p_count = len(patches)
-    pairs = np.arange(p_count * p_count)
-    per_call = max(1, BATCH // n)
-    for first in range(0, len(pairs), per_call):
-        pair = pairs[first:first + per_call]
-        i, j = np.divmod(pair, p_count)
-        x, kx = sampler.stratified(i, n, rng)
-        y, ky = sampler.stratified(j, n, rng, shuffle=True)
-        nx, ny = np.take(sampler.normal, kx, axis=0), np.take(sampler.normal, ky, axis=0)
-        d = y - x
-        r2 = np.sum(d * d, axis=1)
-        cos_x = np.sum(nx * d, axis=1)   # times r
-        cos_y = -np.sum(ny * d, axis=1)  # times r
-        if two_sided:
-            facing = (r2 > 0) & (cos_x != 0) & (cos_y != 0)
-        else:
-            facing = (r2 > 0) & (cos_x > 0) & (cos_y > 0)
-        facing &= kx != ky  # a flat triangle cannot see itself
-        value = np.zeros(len(d))
-        f = np.flatnonzero(facing)
-        kernel = np.abs(cos_x[f] * cos_y[f]) / (np.pi * r2[f] ** 2)
-        seen = scene.visible(x[f] + offset * np.sign(cos_x[f])[:, None] * nx[f],
-                             y[f] + offset * np.sign(cos_y[f])[:, None] * ny[f],
-                             eps=0.0, threads=threads)
-        rows = np.repeat(pair, n)
-        value[f] = kernel * seen * patches.areas[np.repeat(j, n)[f]]
-        sums.sum.reshape(-1)[pair] += np.bincount(rows - pair[0], weights=value,
-                                                  minlength=len(pair))
-        sums.squares.reshape(-1)[pair] += np.bincount(rows - pair[0], weights=value ** 2,
-                                                      minlength=len(pair))
-    sums.count += n
+    pair = np.arange(first, stop)
+    i, j = np.divmod(pair, p_count)
+    x, kx = sampler.stratified(i, n, rng)
+    y, ky = sampler.stratified(j, n, rng, shuffle=True)
+    nx, ny = np.take(sampler.normal, kx, axis=0), np.take(sampler.normal, ky, axis=0)
+    d = y - x
+    r2 = np.sum(d * d, axis=1)
+    cos_x = np.sum(nx * d, axis=1)   # times r
+    cos_y = -np.sum(ny * d, axis=1)  # times r
+    if two_sided:
+        facing = (r2 > 0) & (cos_x != 0) & (cos_y != 0)
+    else:
+        facing = (r2 > 0) & (cos_x > 0) & (cos_y > 0)
+    facing &= kx != ky  # a flat triangle cannot see itself
+    value = np.zeros(len(d))
+    f = np.flatnonzero(facing)
+    kernel = np.abs(cos_x[f] * cos_y[f]) / (np.pi * r2[f] ** 2)
+    seen = scene.visible(x[f] + offset * np.sign(cos_x[f])[:, None] * nx[f],
+                         y[f] + offset * np.sign(cos_y[f])[:, None] * ny[f],
+                         eps=0.0, threads=threads)
+    rows = np.repeat(pair, n)
+    value[f] = kernel * seen * patches.areas[np.repeat(j, n)[f]]
+    return {"method": "area", "range": (first, stop), "n": n,
+            "last": stop == p_count * p_count,
+            "total": np.bincount(rows - first, weights=value, minlength=len(pair)),
+            "squares": np.bincount(rows - first, weights=value ** 2, minlength=len(pair))}
 
 
 def _touching_patches(mesh, patches: Patches):
@@ -575,10 +626,48 @@ def _positive_int(where, name, value):
     return int(value)
 
 
+class _BlockRunner:
+    """Computes the blocks of rounds of samples, in order: here, one after the other, or on
+    a Dask cluster (client), the context shipped once to every worker and every block of
+    the rounds given submitted at once; either way yields (block sums, samples the round
+    completed when it is its last block, else 0) in (round, block) order."""
+
+    def __init__(self, ctx: _Context, threads, client=None):
+        self.ctx, self.threads, self.client = ctx, threads, client
+        self.shipped = None
+        if client is not None:
+            from ..distributed import ship
+
+            self.shipped = ship(client, ctx)
+
+    def __call__(self, rounds):
+        work = [(r, b, first, stop, n, b == len(blocks) - 1)
+                for r, n in rounds for blocks in [_blocks(self.ctx, n)]
+                for b, (first, stop) in enumerate(blocks)]
+        if self.client is None:
+            for r, b, first, stop, n, last in work:
+                yield _block(self.ctx, r, b, first, stop, n, self.threads), n if last else 0
+            return
+        from ..distributed import run_blocks
+
+        for (r, b, first, stop, n, last), part in zip(work, run_blocks(
+                self.client, self.shipped, _block_task, [w[:5] for w in work])):
+            yield part, n if last else 0
+
+    def close(self):
+        if self.shipped is not None:
+            self.shipped.release()
+
+
+def _block_task(ctx, spec, threads):
+    """One block on a cluster's worker (spec: round, block, first, stop, n)."""
+    return _block(ctx, *spec, threads)
+
+
 def view_factors(mesh: Any, groups: Any, *, samples: int = DEFAULT_SAMPLES,
                  target_stderr: float | None = None, method: str = "rays",
                  two_sided: bool = False, seed: int = 0, threads: int | None = None,
-                 progress: bool = False) -> ViewFactors:
+                 progress: bool = False, client: Any = None) -> ViewFactors:
     """Monte Carlo view factors between the patches of mesh given by groups.
 
     mesh: a hitscan.Scene (its mesh and structure are used) or anything hitscan.build takes.
@@ -591,9 +680,15 @@ def view_factors(mesh: Any, groups: Any, *, samples: int = DEFAULT_SAMPLES,
         samples is reached). An entry that no sample has reached yet reports 0.
     method: "rays" (default) or "area"; see the module's description.
     two_sided: patches emit and receive on both faces (|cos|).
-    seed: the random stream; the same seed, mesh and options give the same result.
-    threads: for the ray queries (default: the scene's).
+    seed: the random streams (an integer >= 0); the same seed, mesh and options give the
+        same result, here or on a cluster: each block of samples (a range of source patches,
+        or of patch pairs, per round) draws from a stream of its own.
+    threads: for the ray queries (default: the scene's; on a cluster, each worker's share of
+        its cores, see hitscan.distributed).
     progress: show a progress bar (tqdm, on stderr).
+    client: a dask.distributed Client: the blocks of samples run on its workers (the scene
+        and patches shipped once to each), and their sums are added here in the same order
+        as on one machine, so that F and stderr are bitwise the single-machine ones.
     Returns a ViewFactors: F, stderr = result; result.checks() reports reciprocity and closure.
     """
     from ..api import Scene, build
@@ -622,12 +717,13 @@ def view_factors(mesh: Any, groups: Any, *, samples: int = DEFAULT_SAMPLES,
                           "method='rays' has no such limit", stacklevel=2)
 
     start = time.perf_counter()
-    rng = np.random.default_rng(int(seed))
-    sampler = PatchSampler(mesh, patches)
-    offset = surface_offset(mesh)
+    if int(seed) < 0:
+        raise HitscanError(f"{where}: seed = {seed!r}; expected an integer >= 0")
+    ctx = _Context(scene, patches, PatchSampler(mesh, patches),
+                   face_normals(mesh) if method == "rays" else None, surface_offset(mesh),
+                   two_sided, method, int(seed))
     p_count = len(patches)
     sums = _Sums(p_count)
-    normals = face_normals(mesh) if method == "rays" else None
     queries_per_sample = p_count * (2 if two_sided else 1) if method == "rays" else p_count ** 2
     round_size = max(1, min(BATCH, ROUND_QUERIES // queries_per_sample))
     goal = samples if target_stderr is None else min(samples, TARGET_FIRST_ROUND)
@@ -636,25 +732,32 @@ def view_factors(mesh: Any, groups: Any, *, samples: int = DEFAULT_SAMPLES,
 
     bar = tqdm(total=goal, desc="view factors", unit="samples", file=sys.stderr,
                disable=not progress, leave=False)
-    done = 0
-    while done < goal:
-        n = min(round_size, goal - done)
-        if method == "rays":
-            _ray_round(scene, sampler, patches.triangle_patch, normals, patches, n, rng,
-                       two_sided, offset, threads, sums)
-        else:
-            _area_round(scene, sampler, patches, n, rng, two_sided, offset, threads, sums)
-        done += n
-        bar.update(n)
-        if target_stderr is not None and done >= goal:
-            worst = float(sums.estimate()[1].max())
-            if worst <= target_stderr or done >= samples:
-                break
-            needed = math.ceil(done * (worst / float(target_stderr)) ** 2)
-            goal = min(samples, max(done + 1, min(needed, int(done * TARGET_GROWTH))))
-            bar.total = goal
-            bar.refresh()
-    bar.close()
+    run = _BlockRunner(ctx, threads, client)
+    done, round_index = 0, 0
+    try:
+        while done < goal:
+            # Every round up to the goal is known: a cluster gets all their blocks at once.
+            rounds = []
+            while done < goal:
+                n = min(round_size, goal - done)
+                rounds.append((round_index, n))
+                round_index += 1
+                done += n
+            for part, samples_done in run(rounds):
+                sums.add(part)
+                if samples_done:
+                    bar.update(samples_done)
+            if target_stderr is not None and done >= goal:
+                worst = float(sums.estimate()[1].max())
+                if worst <= target_stderr or done >= samples:
+                    break
+                needed = math.ceil(done * (worst / float(target_stderr)) ** 2)
+                goal = min(samples, max(done + 1, min(needed, int(done * TARGET_GROWTH))))
+                bar.total = goal
+                bar.refresh()
+    finally:
+        run.close()
+        bar.close()
 
     F, stderr = sums.estimate()
     if method == "rays":
