@@ -8,7 +8,8 @@ from types import ModuleType
 #: module -> (pip package, the extra that brings it)
 OPTIONAL = {"trimesh": ("trimesh", "mesh"), "PIL": ("pillow", "render"),
             "matplotlib": ("matplotlib", "plot"), "tqdm": ("tqdm", "bench"),
-            "tomli": ("tomli", "render")}
+            "tomli": ("tomli", "render"), "dask": ("dask[distributed]", "distributed"),
+            "distributed": ("dask[distributed]", "distributed")}
 
 
 def require(module: str, feature: str) -> ModuleType:

@@ -8,6 +8,7 @@ line, `hitscan: error: ...`, to stderr and exit with status 2; there is no trace
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -20,6 +21,10 @@ DEFAULT_SCENE = "bunny"
 RADIOSITY_SAMPLES = 4096
 SCENE_HELP = ('mesh file (PLY, OBJ, GLB, STL, OFF, ...), or a saved scene (hitscan build -o): its '
               'mesh, and its tree as built; "bunny" (the default) is the bundled bunny')
+
+
+SCHEDULER_HELP = ("tcp://HOST:8786 (dask-scheduler, or any Dask deployment's address), or "
+                  "local:N for a LocalCluster of N one-thread worker processes on this machine")
 
 
 class UsageError(Exception):
@@ -330,6 +335,11 @@ def _parser() -> argparse.ArgumentParser:
                    "direction), inside, outside (the view from outside the bounding box, "
                    "where most rays miss) or eye/target as --camera=ex,ey,ez/tx,ty,tz")
     b.add_argument("--json", default=None, metavar="FILE", help="also write every figure as JSON")
+    b.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="also trace each ray kind through a Dask cluster (the first structure, "
+                   "--chunk rays per task) against the same rays in-process: " + SCHEDULER_HELP)
+    b.add_argument("--chunk", type=_positive, default=65536, metavar="N",
+                   help="rays per task with --scheduler (default: 65536)")
     b.add_argument("--no-progress", action="store_true",
                    help="no progress bar (it is shown on stderr when that is a terminal)")
     _add_build_options(b)
@@ -453,6 +463,9 @@ def _parser() -> argparse.ArgumentParser:
                     "patches sharing an edge")
     vf.add_argument("--threads", type=_count, default=0, metavar="N",
                     help="threads for build and queries (default: 0 = all cores)")
+    vf.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="compute the samples on a Dask cluster (the result is the one of a "
+                    "single machine for the same seed): " + SCHEDULER_HELP)
 
     info.set_defaults(run=_cmd_info)
     bu.set_defaults(run=_cmd_build)
@@ -627,16 +640,22 @@ def _cmd_viewfactor(args) -> int:
     from .api import build
     from .radiometry.viewfactor import read_groups, view_factors
 
+    if args.scheduler:
+        _local_workers(args.scheduler, "viewfactor")
     groups = read_groups(args.groups)
     mesh = _load(args.scene)
     scene = build(mesh, threads=args.threads,
                   progress=sys.stderr.isatty() and not args.no_progress)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        vf = view_factors(scene, groups, samples=args.samples,
-                          target_stderr=args.target_stderr, method=args.method,
-                          two_sided=args.two_sided, seed=args.seed,
-                          progress=sys.stderr.isatty() and not args.no_progress)
+    with contextlib.ExitStack() as stack:
+        client = (stack.enter_context(_dask_client(args.scheduler, "viewfactor"))
+                  if args.scheduler else None)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            vf = view_factors(scene, groups, samples=args.samples,
+                              target_stderr=args.target_stderr, method=args.method,
+                              two_sided=args.two_sided, seed=args.seed,
+                              progress=sys.stderr.isatty() and not args.no_progress,
+                              client=client)
     for w in caught:
         print(f"hitscan: warning: {w.message}", file=sys.stderr)
     stderr_path = args.stderr_out or _beside(args.output, "stderr")
@@ -649,11 +668,48 @@ def _cmd_viewfactor(args) -> int:
     np.savetxt(stderr_path, vf.stderr, fmt="%.3g", delimiter=",",
                header=f"standard errors of the view factors in {os.path.basename(args.output)}"
                f"; {header}")
+    where = f" on the cluster at {args.scheduler}" if args.scheduler else ""
     print(f"{args.output}: {len(vf.labels)} x {len(vf.labels)} view factors, {vf.method}, "
-          f"{vf.samples:,} samples per entry, {vf.seconds:.2f} s; largest standard error "
+          f"{vf.samples:,} samples per entry, {vf.seconds:.2f} s{where}; largest standard error "
           f"{vf.stderr.max():.2e} ({stderr_path})")
     print(vf.format_checks())
     return 0
+
+
+def _local_workers(address: str, command: str) -> int | None:
+    """N of --scheduler local:N (checked before any work starts), None for an address."""
+    if not address.startswith("local:"):
+        return None
+    try:
+        workers = int(address[len("local:"):])
+    except ValueError:
+        workers = 0
+    if workers < 1:
+        raise UsageError(f"{command}: --scheduler {address!r}: expected local:N with N >= 1")
+    return workers
+
+
+@contextlib.contextmanager
+def _dask_client(address: str, command: str):
+    """A Client of the scheduler at address, or of a LocalCluster for local:N."""
+    from ._optional import require
+
+    require("distributed", f"{command} --scheduler")
+    from distributed import Client, LocalCluster
+
+    workers = _local_workers(address, command)
+    if workers is not None:
+        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                          dashboard_address=None) as cluster, Client(cluster) as client:
+            yield client
+        return
+    try:
+        client = Client(address)  # waits distributed.comm.timeouts.connect (30 s)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise UsageError(f"{command}: cannot reach the Dask scheduler at {address!r}: "
+                         f"{exc}") from None
+    with client:
+        yield client
 
 
 def _beside(path: str, tag: str) -> str:
@@ -696,6 +752,8 @@ def _cmd_bench(args) -> int:
 
     _check_structures("bench", args.structures or [])
     _check_kinds("bench", args.kinds or [])
+    if args.scheduler:
+        _local_workers(args.scheduler, "bench")
     if args.structures == [] or args.kinds == []:
         raise UsageError("bench: --structures and --kinds need at least one name")
     options = _build_options("bench", args)
@@ -744,12 +802,60 @@ def _cmd_bench(args) -> int:
                        name=os.path.basename(str(args.scene)), build_options=options,
                        compare=compare, embree3_quality=qualities,
                        opened={saved[0]: saved[1:]} if saved else None)
+    if args.scheduler:
+        result["cluster"] = _bench_cluster(
+            args, mesh, structures, saved,
+            args.camera.strip() if args.camera.strip() in NAMED_VIEWPOINTS else viewpoint)
     result["wall_seconds"] = time.perf_counter() - start
     print(format_tables(result))
+    if args.scheduler:
+        print(_format_cluster(result["cluster"]))
     print(f"\nbench took {result['wall_seconds']:.1f} s")
     if args.json:
         _write_json(args.json, result)
     return 0
+
+
+def _bench_cluster(args, mesh, structures, saved, viewpoint) -> dict:
+    """Each ray kind of the bench traced in-process and through the cluster at --scheduler,
+    with the first structure (the saved one for a saved scene)."""
+    from .api import build
+    from .bench import _median_seconds, cores, parse_structure
+    from .bench.distributed import cluster_speeds
+    from .render.camera import resolve_viewpoint
+    from .render.rays import KINDS, make_rays
+
+    if saved:
+        scene = saved[1]
+    else:
+        structure, sources = parse_structure(structures[0])
+        scene = build(mesh, structure=structure, **{**_build_options("bench", args), **sources})
+    view, _ = resolve_viewpoint(mesh, viewpoint, os.path.basename(str(args.scene)),
+                                args.size[0], args.size[1], scene)
+    ray_sets = make_rays(mesh, scene, args.size[0], args.size[1], args.kinds or KINDS, view)
+    rows = []
+    with _dask_client(args.scheduler, "bench") as client:
+        workers = len(client.scheduler_info()["workers"])
+        for kind, rs in ray_sets.items():
+            local = _median_seconds(lambda: rs.trace(scene, 0), args.repeat)
+            c = cluster_speeds(scene, client, rs.origins, rs.directions, rs.tmax, rs.query,
+                               [args.chunk], args.repeat)
+            rows.append({"kind": kind, "rays": len(rs), "local_mrays": len(rs) / local / 1e6,
+                         "cluster_mrays": c["rows"][0]["mrays"],
+                         "ship_seconds": c["ship_seconds"]})
+    return {"scheduler": args.scheduler, "workers": workers, "chunk": args.chunk,
+            "structure": scene.structure, "local_threads": cores(), "rows": rows}
+
+
+def _format_cluster(c: dict) -> str:
+    lines = [f"\nthrough the Dask cluster at {c['scheduler']} ({c['workers']} workers, "
+             f"{c['structure']}, chunks of {c['chunk']:,} rays shipped from here) against "
+             f"in-process on {c['local_threads']} threads, MRays/s",
+             f"{'kind':<10}{'rays':>10}{'in-process':>12}{'cluster':>10}{'ratio':>8}"]
+    for r in c["rows"]:
+        lines.append(f"{r['kind']:<10}{r['rays']:>10,}{r['local_mrays']:>12.2f}"
+                     f"{r['cluster_mrays']:>10.2f}{r['cluster_mrays'] / r['local_mrays']:>8.2f}")
+    return "\n".join(lines)
 
 
 def _check_kinds(command: str, kinds) -> None:

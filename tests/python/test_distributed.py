@@ -138,3 +138,47 @@ def test_each_query_gets_its_share_of_the_cores(client):
     cores = len(os.sched_getaffinity(0))
     assert threads == max(1, cores // 2)  # two one-thread workers on this machine
     assert hd.task_threads() == 0          # outside a worker: all cores
+
+
+def test_the_command_line_runs_on_a_cluster(tmp_path, capsys):
+    from hitscan.cli import main
+    cube = trimesh.creation.box(extents=(2, 2, 2)).subdivide()
+    path = tmp_path / "box.ply"
+    trimesh.Trimesh(cube.vertices, cube.faces[:, ::-1]).export(path)
+    groups = tmp_path / "groups.csv"
+    groups.write_text("group\n" + "\n".join(str(i // 8) for i in range(len(cube.faces))) + "\n")
+    common = ["viewfactor", str(path), "--groups", str(groups), "--samples", "4096",
+              "--seed", "2", "--no-progress"]
+    assert main(common + ["-o", str(tmp_path / "here.csv")]) == 0
+    assert main(common + ["-o", str(tmp_path / "there.csv"), "--scheduler", "local:2"]) == 0
+    assert "on the cluster at local:2" in capsys.readouterr().out
+    assert (np.loadtxt(tmp_path / "here.csv", delimiter=",")
+            == np.loadtxt(tmp_path / "there.csv", delimiter=",")).all()
+    js = tmp_path / "bench.json"
+    assert main(["bench", str(path), "--structures", "bvh8", "--size", "64x48", "--repeat", "1",
+                 "--threads", "1", "--kinds", "primary,shadow", "--scheduler", "local:2",
+                 "--chunk", "1024", "--json", str(js), "--no-progress"]) == 0
+    import json
+    cluster = json.loads(js.read_text())["cluster"]
+    assert cluster["workers"] == 2 and [r["kind"] for r in cluster["rows"]] == ["primary",
+                                                                                  "shadow"]
+    assert all(r["cluster_mrays"] > 0 for r in cluster["rows"])
+    assert main(["bench", str(path), "--scheduler", "local:0"]) == 2
+    import dask
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
+        assert main(["viewfactor", str(path), "--groups", str(groups), "-o",
+                     str(tmp_path / "x"), "--scheduler", "tcp://127.0.0.1:1"]) == 2
+    assert "cannot reach the Dask scheduler" in capsys.readouterr().err
+
+
+def test_the_scaling_benchmark_fits_an_overhead_per_chunk():
+    from hitscan.bench.distributed import format_distributed, plan, run_distributed_bench
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    result = run_distributed_bench(hitscan.Mesh(sphere.vertices, sphere.faces), rays=20_000,
+                                   workers=(1,), chunks=(2_000, 10_000), repeat=1)
+    c = result["clusters"][0]
+    assert [r["chunks"] for r in c["rows"]] == [10, 2]
+    assert c["per_chunk_seconds"] > 0 and c["shipped_bytes"] > 0
+    p = plan(result)
+    assert p["chunk"] >= 1 << 16 and 0 < p["efficiency"] <= 1.0
+    assert "plan for 1e+09 rays on 32 nodes" in format_distributed(result)
