@@ -1,4 +1,4 @@
-"""The core needs numpy alone: with trimesh, pillow, matplotlib and tqdm made unimportable,
+"""The core needs numpy alone: with trimesh, pillow, matplotlib, tqdm and dask made unimportable,
 `import hitscan` works and queries a mesh, and each feature that needs one of them raises a
 ModuleNotFoundError naming the extra to install."""
 from __future__ import annotations
@@ -11,7 +11,7 @@ BLOCKED_CHILD = textwrap.dedent("""
     import sys
 
     class Block:  # finds the optional packages, and refuses to load them
-        BLOCKED = ("trimesh", "PIL", "matplotlib", "tqdm")
+        BLOCKED = ("trimesh", "PIL", "matplotlib", "tqdm", "dask", "distributed")
         def find_spec(self, name, path=None, target=None):
             if name.split(".")[0] in self.BLOCKED:
                 raise ModuleNotFoundError(f"No module named {name!r} (blocked)", name=name)
@@ -44,6 +44,7 @@ BLOCKED_CHILD = textwrap.dedent("""
     says(lambda: hitscan.build(np.eye(3), [[0, 1, 2]], progress=True), "bench")
     says(lambda: __import__("hitscan.plot"), "plot")
     says(lambda: hitscan.save_png(np.zeros((2, 2, 3), np.uint8), "x.png"), "render")
+    says(lambda: hitscan.distributed.distribute(scene), "distributed")
     print("core ok")
 """)
 
