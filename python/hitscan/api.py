@@ -230,8 +230,18 @@ class Mesh:
         """(2, 3) array: minimum and maximum corner of the bounding box."""
         return np.array(self._core.bounds, dtype=np.float64) + self.shift
 
+    def __reduce__(self):
+        # Pickled as its arrays (checked again when unpickled) and shift: Dask and
+        # multiprocessing ship meshes as they ship scenes.
+        return (_mesh_from, (self.vertices, self.faces, self._vertex_normals, self.shift))
+
     def __repr__(self) -> str:
         return f"hitscan.Mesh({self.vertex_count} vertices, {self.triangle_count} triangles)"
+
+
+def _mesh_from(vertices, faces, vertex_normals, shift) -> Mesh:
+    return Mesh(vertices, faces, vertex_normals=vertex_normals, _where="unpickle",
+                _shift=np.asarray(shift, np.float64))
 
 
 #: A mesh whose box centre lies farther from the origin than this many times its size is

@@ -158,3 +158,19 @@ def test_stats_bench_render_and_info_take_a_saved_scene(tmp_path, capsys):
     bad.write_bytes(out.read_bytes()[:200])
     assert main(["stats", str(bad), "--no-progress"]) == 2
     assert "truncated" in capsys.readouterr().err
+
+
+def test_meshes_pickle_with_their_normals_and_shift():
+    rng = np.random.default_rng(3)
+    v = rng.random((30, 3)) + 1e6  # far from the origin: a shift
+    normals = rng.normal(size=(30, 3))
+    mesh = hitscan.Mesh(v, np.arange(30).reshape(10, 3), vertex_normals=normals)
+    copy = pickle.loads(pickle.dumps(mesh))
+    np.testing.assert_array_equal(copy.vertices, mesh.vertices)
+    np.testing.assert_array_equal(copy.faces, mesh.faces)
+    np.testing.assert_array_equal(copy.vertex_normals, mesh.vertex_normals)
+    np.testing.assert_array_equal(copy.shift, mesh.shift)
+    assert not copy.vertices.flags.writeable
+    scene, again = hitscan.build(mesh), hitscan.build(copy)
+    o, d = v[::3] + 0.1, rng.normal(size=(10, 3))
+    np.testing.assert_array_equal(scene.intersect(o, d).t, again.intersect(o, d).t)
