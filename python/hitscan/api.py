@@ -647,15 +647,9 @@ class Scene:
         NaN, an interrupted rebuild) the scene is left as it was. Not thread-safe with
         queries on this scene."""
         where = "update()"
-        if rebuild not in ("auto", "never", "always"):
-            raise HitscanError(f"{where}: rebuild = {rebuild!r}; expected 'auto', 'never' or "
-                               "'always'")
-        if (isinstance(max_sah_growth, bool) or not isinstance(max_sah_growth, numbers.Real)
-                or not float(max_sah_growth) >= 1):
-            raise HitscanError(f"{where}: max_sah_growth = {max_sah_growth!r}; expected a "
-                               "number >= 1")
+        max_sah_growth = update_policy(where, rebuild, max_sah_growth)
         mesh = self.mesh.moved(vertices, vertex_normals=vertex_normals)
-        report = self._accel.update(mesh._core, rebuild, float(max_sah_growth),
+        report = self._accel.update(mesh._core, rebuild, max_sah_growth,
                                     self._query_threads(where, threads))
         self.mesh = mesh
         return dict(report)
@@ -798,6 +792,19 @@ def prepare_rays(where: str, origins: np.ndarray, directions: Any, tmin: Any, tm
         t1 = np.broadcast_to(t1, len(o)).copy()
         t0[index], t1[index] = 0.0, 0.0
     return (o, d, t0, t1), index
+
+
+def update_policy(where: str, rebuild: Any, max_sah_growth: Any) -> float:
+    """Checks an update's rebuild policy ("auto", "never", "always") and its threshold (a
+    number >= 1), and returns the threshold as a float."""
+    if rebuild not in ("auto", "never", "always"):
+        raise HitscanError(f"{where}: rebuild = {rebuild!r}; expected 'auto', 'never' or "
+                           "'always'")
+    if (isinstance(max_sah_growth, bool) or not isinstance(max_sah_growth, numbers.Real)
+            or not float(max_sah_growth) >= 1):
+        raise HitscanError(f"{where}: max_sah_growth = {max_sah_growth!r}; expected a "
+                           "number >= 1")
+    return float(max_sah_growth)
 
 
 def _exclude_prim(where: str, value: Any, count: int) -> np.ndarray | None:

@@ -19,7 +19,8 @@ import numpy as np
 
 from . import _core
 from ._core import HitscanError
-from .api import Hits, Scene, _array, _ray_rows, _threads, as_mesh, build, prepare_rays
+from .api import (Hits, Scene, _array, _ray_rows, _threads, as_mesh, build, prepare_rays,
+                  update_policy)
 from .surface import surface_normals, surface_points
 
 
@@ -212,16 +213,9 @@ class Instances:
         Scene.update(). Returns what it did, as Scene.update does. Bad transforms change
         nothing."""
         where = "set_transforms()"
-        if rebuild not in ("auto", "never", "always"):
-            raise HitscanError(f"{where}: rebuild = {rebuild!r}; expected 'auto', 'never' or "
-                               "'always'")
-        if (isinstance(max_sah_growth, bool) or not isinstance(max_sah_growth, numbers.Real)
-                or not float(max_sah_growth) >= 1):
-            raise HitscanError(f"{where}: max_sah_growth = {max_sah_growth!r}; expected a "
-                               "number >= 1")
+        max_sah_growth = update_policy(where, rebuild, max_sah_growth)
         arr = _transforms(where, transforms, len(self))
-        report = self._core.set_transforms(self._core_transforms(arr), rebuild,
-                                           float(max_sah_growth),
+        report = self._core.set_transforms(self._core_transforms(arr), rebuild, max_sah_growth,
                                            self._query_threads(where, threads))
         self.transforms = arr
         self.transforms.flags.writeable = False

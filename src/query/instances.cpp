@@ -20,6 +20,7 @@
 #include "query/batch_run.hpp"
 #include "query/structure.hpp"
 #include "query/validate_input.hpp"
+#include "traversal/bvh2.hpp"
 #include "traversal/hit_policy.hpp"
 
 namespace hitscan {
@@ -104,6 +105,38 @@ struct MappedRay {
 
 constexpr std::size_t instance_ray_grain = 64;
 
+// exclude names an instance and one of its mesh's triangles, or none.
+void check_exclusion(const InstanceExclusion& ex, std::size_t count,
+                     const std::vector<std::uint32_t>& mesh_index,
+                     const std::vector<std::shared_ptr<const Accel>>& meshes, const char* where) {
+  if (!ex.prim && !ex.instance) return;
+  if (!ex.prim || !ex.instance)
+    throw Error(ErrorCode::invalid_shape, std::string(where) +
+                                              ": exclude needs both prim and instance arrays");
+  for (std::size_t i = 0; i < count; ++i) {
+    const std::int32_t inst = ex.instance[i], prim = ex.prim[i];
+    if (inst == invalid_prim || prim == invalid_prim) continue;
+    if (inst < 0 || std::size_t(inst) >= mesh_index.size())
+      throw Error(ErrorCode::index_out_of_range,
+                  std::string(where) + ": exclude_instance[" + std::to_string(i) + "] = " +
+                      std::to_string(inst) + "; expected -1 (none) or an instance in [0, " +
+                      std::to_string(mesh_index.size()) + ")");
+    const std::size_t triangles = meshes[mesh_index[inst]]->mesh().triangle_count();
+    if (prim < 0 || std::size_t(prim) >= triangles)
+      throw Error(ErrorCode::index_out_of_range,
+                  std::string(where) + ": exclude_prim[" + std::to_string(i) + "] = " +
+                      std::to_string(prim) + "; expected -1 (none) or a triangle id of instance " +
+                      std::to_string(inst) + "'s mesh, in [0, " + std::to_string(triangles) + ")");
+  }
+}
+
+void check_no_exclude_prim(const RayBatchView& rays, const char* where) {
+  if (rays.exclude_prim)
+    throw Error(ErrorCode::invalid_option,
+                std::string(where) + ": rays.exclude_prim names no instance; pass an "
+                                     "InstanceExclusion instead");
+}
+
 }  // namespace
 
 struct Instances::Impl {
@@ -130,6 +163,15 @@ struct Instances::Impl {
                           " moved since the instances' boxes were made (its Accel was updated); "
                           "call set_transforms() to refit the top level to it");
     }
+  }
+
+  /// What both queries check before any answer is written.
+  void check_query(const RayBatchView& rays, const QueryOptions& options,
+                   const InstanceExclusion& exclude, const char* where) const {
+    check_no_exclude_prim(rays, where);
+    validate_batch(rays, where, options.threads);
+    check_exclusion(exclude, rays.count, mesh_index, meshes, where);
+    check_meshes(where);
   }
 
   template <bool any_hit>
@@ -169,74 +211,38 @@ bool Instances::Impl::trace(const RayBatchView& rays, std::size_t i,
   prim = instance = invalid_prim;
   t_best = rays.t_max(i);
   if (top.nodes.empty()) return false;
-  const Vec3f org = rays.origin(i), dir = rays.direction(i);
-  const float t_min = rays.t_min(i);
+  RayQuery q;  // the world ray; q.tmax falls to the closest hit found so far
+  q.org = rays.origin(i), q.dir = rays.direction(i);
+  q.tmin = rays.t_min(i), q.tmax = t_best;
   const std::int32_t skip_instance = exclude.instance ? exclude.instance[i] : invalid_prim;
   const std::int32_t skip_prim = exclude.prim ? exclude.prim[i] : invalid_prim;
-  const BoxRay br = BoxRay::make(org, dir);
-  const float slack = box_slack(org, dir, top.nodes[0].box);
-  const Bvh2Node* nodes = top.nodes.data();
-  float t_near;
-  if (!intersect_box(br, nodes[0].box, t_min - slack, t_best + slack, t_near)) return false;
-
-  struct Entry {
-    std::uint32_t node;
-    float t_near;
-  };
-  Entry stack[bvh2_max_depth];
-  std::size_t depth = 0;
-  std::uint32_t current = 0;
-  for (;;) {
-    const Bvh2Node& n = nodes[current];
-    if (!n.is_leaf()) {
-      const std::uint32_t left = current + 1, right = n.index;
-      float t_left, t_right;
-      const float t0 = t_min - slack, t1 = t_best + slack;
-      const bool hit_left = intersect_box(br, nodes[left].box, t0, t1, t_left);
-      const bool hit_right = intersect_box(br, nodes[right].box, t0, t1, t_right);
-      if (hit_left && hit_right) {
-        const bool left_first = t_left <= t_right;
-        stack[depth++] = left_first ? Entry{right, t_right} : Entry{left, t_left};
-        current = left_first ? left : right;
-        continue;
-      }
-      if (hit_left || hit_right) {
-        current = hit_left ? left : right;
-        continue;
-      }
-    } else {
-      for (std::uint32_t k = n.index; k < n.index + n.count; ++k) {
-        const std::uint32_t id = top.prim_ids[k];
-        const MappedRay mapped(inverses[id], org, dir);
-        const float t_end = t_best;
-        const std::int32_t skip =
-            skip_instance == std::int32_t(id) ? skip_prim : invalid_prim;
-        RayBatchView one{mapped.org, mapped.dir, &t_min, 0, &t_end, 0, 1};
-        one.exclude_prim = skip != invalid_prim ? &skip : nullptr;
-        const Structure& structure = accel_structure(*meshes[mesh_index[id]]);
-        if constexpr (any_hit) {
-          std::uint8_t blocked = 0;
-          structure.occluded(one, 0, 1, &blocked, nullptr);
-          if (blocked) return true;
-        } else {
-          float t, hu, hv;
-          std::int32_t p;
-          structure.intersect(one, 0, 1, {&t, &p, &hu, &hv}, nullptr);
-          if (p != invalid_prim && t < t_best)
-            t_best = t, prim = p, instance = std::int32_t(id), u = hu, v = hv;
-        }
+  bool blocked = false;
+  NoCounters counters;
+  walk_bvh2(top, BoxRay::make(q.org, q.dir), q, counters, [&](const Bvh2Node& n) {
+    for (std::uint32_t k = n.index; k < n.index + n.count; ++k) {
+      const std::uint32_t id = top.prim_ids[k];
+      const MappedRay mapped(inverses[id], q.org, q.dir);
+      const float t_end = q.tmax;
+      const std::int32_t skip = skip_instance == std::int32_t(id) ? skip_prim : invalid_prim;
+      RayBatchView one{mapped.org, mapped.dir, &q.tmin, 0, &t_end, 0, 1};
+      one.exclude_prim = skip != invalid_prim ? &skip : nullptr;
+      const Structure& structure = accel_structure(*meshes[mesh_index[id]]);
+      if constexpr (any_hit) {
+        std::uint8_t hit = 0;
+        structure.occluded(one, 0, 1, &hit, nullptr);
+        if (hit) return blocked = true;
+      } else {
+        float t, hu, hv;
+        std::int32_t p;
+        structure.intersect(one, 0, 1, {&t, &p, &hu, &hv}, nullptr);
+        if (p != invalid_prim && t < q.tmax)
+          q.tmax = t, prim = p, instance = std::int32_t(id), u = hu, v = hv;
       }
     }
-    // Pop the next node the ray still enters before the closest hit so far.
-    for (;;) {
-      if (depth == 0) return false;
-      const Entry e = stack[--depth];
-      if (e.t_near <= t_best + slack) {
-        current = e.node;
-        break;
-      }
-    }
-  }
+    return false;
+  });
+  t_best = q.tmax;
+  return blocked;
 }
 
 Instances::Instances(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -356,49 +362,10 @@ UpdateReport Instances::set_transforms(const std::vector<Transform>& transforms,
   return report;
 }
 
-namespace {
-
-// exclude names an instance and one of its mesh's triangles, or none.
-void check_exclusion(const InstanceExclusion& ex, std::size_t count,
-                     const std::vector<std::uint32_t>& mesh_index,
-                     const std::vector<std::shared_ptr<const Accel>>& meshes, const char* where) {
-  if (!ex.prim && !ex.instance) return;
-  if (!ex.prim || !ex.instance)
-    throw Error(ErrorCode::invalid_shape, std::string(where) +
-                                              ": exclude needs both prim and instance arrays");
-  for (std::size_t i = 0; i < count; ++i) {
-    const std::int32_t inst = ex.instance[i], prim = ex.prim[i];
-    if (inst == invalid_prim || prim == invalid_prim) continue;
-    if (inst < 0 || std::size_t(inst) >= mesh_index.size())
-      throw Error(ErrorCode::index_out_of_range,
-                  std::string(where) + ": exclude_instance[" + std::to_string(i) + "] = " +
-                      std::to_string(inst) + "; expected -1 (none) or an instance in [0, " +
-                      std::to_string(mesh_index.size()) + ")");
-    const std::size_t triangles = meshes[mesh_index[inst]]->mesh().triangle_count();
-    if (prim < 0 || std::size_t(prim) >= triangles)
-      throw Error(ErrorCode::index_out_of_range,
-                  std::string(where) + ": exclude_prim[" + std::to_string(i) + "] = " +
-                      std::to_string(prim) + "; expected -1 (none) or a triangle id of instance " +
-                      std::to_string(inst) + "'s mesh, in [0, " + std::to_string(triangles) + ")");
-  }
-}
-
-void check_no_exclude_prim(const RayBatchView& rays, const char* where) {
-  if (rays.exclude_prim)
-    throw Error(ErrorCode::invalid_option,
-                std::string(where) + ": rays.exclude_prim names no instance; pass an "
-                                     "InstanceExclusion instead");
-}
-
-}  // namespace
-
 void Instances::intersect(const RayBatchView& rays, const InstanceHitBatchView& hits,
                           const QueryOptions& options, const InstanceExclusion& exclude) const {
   const char* where = "intersect()";
-  check_no_exclude_prim(rays, where);
-  validate_batch(rays, where, options.threads);
-  check_exclusion(exclude, rays.count, impl_->mesh_index, impl_->meshes, where);
-  impl_->check_meshes(where);
+  impl_->check_query(rays, options, exclude, where);
   parallel_chunks(rays.count, instance_ray_grain, options, where,
                   [&](std::size_t begin, std::size_t end) {
     for (std::size_t i = begin; i < end; ++i) {
@@ -418,10 +385,7 @@ void Instances::intersect(const RayBatchView& rays, const InstanceHitBatchView& 
 void Instances::occluded(const RayBatchView& rays, std::uint8_t* out,
                          const QueryOptions& options, const InstanceExclusion& exclude) const {
   const char* where = "occluded()";
-  check_no_exclude_prim(rays, where);
-  validate_batch(rays, where, options.threads);
-  check_exclusion(exclude, rays.count, impl_->mesh_index, impl_->meshes, where);
-  impl_->check_meshes(where);
+  impl_->check_query(rays, options, exclude, where);
   parallel_chunks(rays.count, instance_ray_grain, options, where,
                   [&](std::size_t begin, std::size_t end) {
     for (std::size_t i = begin; i < end; ++i) {

@@ -1,7 +1,8 @@
 // Ordered front-to-back BVH2 traversal with early exit: at an inner node both children's
 // boxes are tested, the nearer child is visited first and the other pushed with its entry
 // distance; a node whose box entry lies beyond the closest hit found so far is skipped;
-// AnyHit returns at the first hit.
+// AnyHit returns at the first hit. The walk itself (walk_bvh2) also serves the top level of
+// instanced scenes, whose leaves are instances.
 #pragma once
 
 #include <span>
@@ -11,14 +12,15 @@
 
 namespace hitscan {
 
-/// The kernel for rays whose dominant axis is KZ (see with_dominant_axis). Both children's
-/// boxes are tested at their parent, so a missed child is never fetched or pushed; the nearer
-/// child (by entry distance) is visited first, the other is pushed with its entry distance and
-/// skipped when popped if a hit closer than that has been found meanwhile.
-template <typename Policy, int KZ, typename Counters>
-void trace_bvh2(const Bvh2& bvh, std::span<const Triangle> tris, const WatertightRay& wr,
-                RayQuery& q, Counters& counters) {
-  const BoxRay br = BoxRay::make(q.org, q.dir);
+/// The ordered walk every BVH2 traversal shares: both children's boxes are tested at their
+/// parent, so a missed child is never fetched or pushed; the nearer child (by entry
+/// distance) is visited first, the other is pushed with its entry distance and skipped when
+/// popped if a hit closer than that has been found meanwhile (q.tmax, which leaf lowers).
+/// leaf(node) tests a leaf's primitives and returns true to stop the walk. Sets q.slack for
+/// the tree's root box.
+template <typename Counters, typename Leaf>
+HITSCAN_INLINE void walk_bvh2(const Bvh2& bvh, const BoxRay& br, RayQuery& q, Counters& counters,
+                              Leaf&& leaf) {
   const Bvh2Node* nodes = bvh.nodes.data();
   float t_root;
   counters.box();
@@ -56,9 +58,8 @@ void trace_bvh2(const Bvh2& bvh, std::span<const Triangle> tris, const Watertigh
         current = hit_left ? left : right;
         continue;
       }
-    } else {
-      for (std::uint32_t k = n.index; k < n.index + n.count; ++k)
-        if (test_triangle<Policy, KZ>(wr, tris[k], bvh.prim_ids[k], q, counters)) return;
+    } else if (leaf(n)) {
+      return;
     }
     // Pop the next node whose box the ray still enters before the closest hit so far.
     for (;;) {
@@ -70,6 +71,17 @@ void trace_bvh2(const Bvh2& bvh, std::span<const Triangle> tris, const Watertigh
       }
     }
   }
+}
+
+/// The kernel for rays whose dominant axis is KZ (see with_dominant_axis).
+template <typename Policy, int KZ, typename Counters>
+void trace_bvh2(const Bvh2& bvh, std::span<const Triangle> tris, const WatertightRay& wr,
+                RayQuery& q, Counters& counters) {
+  walk_bvh2(bvh, BoxRay::make(q.org, q.dir), q, counters, [&](const Bvh2Node& n) {
+    for (std::uint32_t k = n.index; k < n.index + n.count; ++k)
+      if (test_triangle<Policy, KZ>(wr, tris[k], bvh.prim_ids[k], q, counters)) return true;
+    return false;
+  });
 }
 
 /// tris[k] is the triangle of bvh.prim_ids[k] (leaf order, for locality).
