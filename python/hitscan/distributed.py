@@ -181,20 +181,26 @@ def _run_block(obj, fn, spec):
 
 
 class DaskHits:
-    """Closest hits as dask arrays of one computation (t, prim, u, v: each (N,), fields of
-    one structured array per chunk); compute() returns a hitscan.Hits."""
+    """Closest hits as dask arrays of one computation (t, prim, u, v, and instance for an
+    instanced scene: each (N,), fields of one structured array per chunk); compute() returns
+    a hitscan.Hits (InstanceHits)."""
 
-    def __init__(self, records, mesh):
+    def __init__(self, records, scene):
         self.records = records
         self.t, self.prim, self.u, self.v = (records[f] for f in ("t", "prim", "u", "v"))
-        self._mesh = mesh
+        self.instance = records["instance"] if "instance" in records.dtype.names else None
+        self._scene = scene
 
     def compute(self):
         from .api import Hits
 
         r = self.records.compute()
-        return Hits(r["t"].copy(), r["prim"].copy(), r["u"].copy(), r["v"].copy(),
-                    mesh=self._mesh)
+        t, prim, u, v = (r[f].copy() for f in ("t", "prim", "u", "v"))
+        if self.instance is not None:
+            from .instances import InstanceHits
+
+            return InstanceHits(t, prim, r["instance"].copy(), u, v, self._scene)
+        return Hits(t, prim, u, v, mesh=self._scene.mesh)
 
 
 class DaskClosestPoints:
@@ -242,6 +248,8 @@ class DaskHitList:
 
 HIT_DTYPE = np.dtype([("t", np.float32), ("prim", np.int32), ("u", np.float32),
                       ("v", np.float32)])
+INSTANCE_HIT_DTYPE = np.dtype([("t", np.float32), ("prim", np.int32), ("instance", np.int32),
+                               ("u", np.float32), ("v", np.float32)])
 POINT_DTYPE = np.dtype([("point", np.float32, (3,)), ("prim", np.int32), ("u", np.float32),
                         ("v", np.float32), ("distance", np.float32)])
 
@@ -267,16 +275,26 @@ def _per_ray(da, name: str, value, like):
 
 
 def _hits_block(o, d, t0, t1, scene, include_start, exclude):
-    h = _local(scene).intersect(o, d, _flat(t0), _flat(t1), threads=task_threads(),
-                                include_start=include_start, exclude_prim=_flat(exclude))
-    out = np.empty(len(h), HIT_DTYPE)
+    scene = _local(scene)
+    if hasattr(scene, "transforms"):  # Instances: hits name their instance too
+        h = scene.intersect(o, d, _flat(t0), _flat(t1), threads=task_threads(),
+                            include_start=include_start)
+        out = np.empty(len(h), INSTANCE_HIT_DTYPE)
+        out["instance"] = h.instance
+    else:
+        h = scene.intersect(o, d, _flat(t0), _flat(t1), threads=task_threads(),
+                            include_start=include_start, exclude_prim=_flat(exclude))
+        out = np.empty(len(h), HIT_DTYPE)
     out["t"], out["prim"], out["u"], out["v"] = h.t, h.prim, h.u, h.v
     return out
 
 
 def _occluded_block(o, d, t0, t1, scene, exclude):
-    return _local(scene).occluded(o, d, _flat(t0), _flat(t1), threads=task_threads(),
-                                  exclude_prim=_flat(exclude))
+    scene = _local(scene)
+    if hasattr(scene, "transforms"):
+        return scene.occluded(o, d, _flat(t0), _flat(t1), threads=task_threads())
+    return scene.occluded(o, d, _flat(t0), _flat(t1), threads=task_threads(),
+                          exclude_prim=_flat(exclude))
 
 
 def _visible_block(p, q, scene, eps):
@@ -319,21 +337,31 @@ def _flat(x):
 
 
 class DistributedScene:
-    """A scene shipped to every worker of a Dask client (distribute()); its queries take
-    numpy or dask arrays and return dask arrays, in the order of the rays given."""
+    """A scene (hitscan.Scene, or hitscan.Instances for intersect, occluded and visible)
+    shipped to every worker of a Dask client (distribute()); its queries take numpy or dask
+    arrays and return dask arrays, in the order of the rays given."""
 
     def __init__(self, scene, client, chunk: int = DEFAULT_CHUNK):
         from .api import Scene
+        from .instances import Instances
 
-        if not isinstance(scene, Scene):
+        if not isinstance(scene, (Scene, Instances)):
             raise HitscanError(f"distribute(): scene is a {type(scene).__name__}; expected a "
-                               "hitscan.Scene (hitscan.build)")
+                               "hitscan.Scene (hitscan.build) or hitscan.Instances")
         self.scene, self.client, self.chunk = scene, client, int(chunk)
+        self.instanced = isinstance(scene, Instances)
         self.shipped = ship(client, scene)
 
-    @property
-    def mesh(self):
-        return self.scene.mesh
+    def _single(self, where: str) -> None:
+        if self.instanced:
+            raise HitscanError(f"distributed {where}: not for instanced scenes (intersect, "
+                               "occluded and visible are)")
+        return None
+
+    def _no_exclusion(self, exclude_prim) -> None:
+        if self.instanced and exclude_prim is not None:
+            raise HitscanError("distributed: exclude_prim names no instance; instanced scenes "
+                               "take no exclusion here")
 
     def _arg(self):
         if self.shipped.future is None:
@@ -349,14 +377,16 @@ class DistributedScene:
     def intersect(self, origins, directions, tmin=0.0, tmax=np.inf, *,
                   include_start: bool = False, exclude_prim=None) -> DaskHits:
         """Closest hits, as Scene.intersect, over the cluster."""
+        self._no_exclusion(exclude_prim)
         da, o, d, t0, t1 = self._rays(origins, directions, tmin, tmax)
         ex = None if exclude_prim is None else _per_ray(da, "exclude_prim", exclude_prim, o)
-        records = _by_ray(_hits_block, HIT_DTYPE, o, d, t0, t1, self._arg(),
-                          bool(include_start), ex)
-        return DaskHits(records, self.scene.mesh)
+        records = _by_ray(_hits_block, INSTANCE_HIT_DTYPE if self.instanced else HIT_DTYPE, o,
+                          d, t0, t1, self._arg(), bool(include_start), ex)
+        return DaskHits(records, self.scene)
 
     def occluded(self, origins, directions, tmin=0.0, tmax=np.inf, *, exclude_prim=None):
         """(N,) dask bool array, as Scene.occluded."""
+        self._no_exclusion(exclude_prim)
         da, o, d, t0, t1 = self._rays(origins, directions, tmin, tmax)
         ex = None if exclude_prim is None else _per_ray(da, "exclude_prim", exclude_prim, o)
         return _by_ray(_occluded_block, np.bool_, o, d, t0, t1, self._arg(), ex)
@@ -370,6 +400,7 @@ class DistributedScene:
 
     def closest_points(self, points, max_distance: float = np.inf) -> DaskClosestPoints:
         """Closest points, as Scene.closest_points."""
+        self._single("closest_points()")
         da = _dask()
         pp = _rows(da, "points", points, self.chunk)
         records = _by_ray(_points_block, POINT_DTYPE, pp, self._arg(), float(max_distance))
@@ -381,6 +412,7 @@ class DistributedScene:
         """Every hit of every ray, as Scene.intersect_all, chunk by chunk (DaskHitList)."""
         import dask
 
+        self._single("intersect_all()")
         da, o, d, t0, t1 = self._rays(origins, directions, tmin, tmax)
         arrays = [a.to_delayed().ravel() if isinstance(a, da.Array) else None
                   for a in (o, d, t0, t1)]

@@ -182,3 +182,27 @@ def test_the_scaling_benchmark_fits_an_overhead_per_chunk():
     p = plan(result)
     assert p["chunk"] >= 1 << 16 and 0 < p["efficiency"] <= 1.0
     assert "plan for 1e+09 rays on 32 nodes" in format_distributed(result)
+
+
+def test_instanced_scenes_travel_too(client, scene):
+    rng = np.random.default_rng(5)
+    transforms = np.zeros((6, 3, 4))
+    transforms[:, :, :3] = np.eye(3) * rng.uniform(0.5, 1.5, (6, 1, 1))
+    transforms[:, :, 3] = rng.uniform(-3, 3, (6, 3))
+    forest = hitscan.build_instances(scene, transforms)
+    o, d = rays(20_000, seed=6)
+    o *= 2
+    with hd.distribute(forest, client, chunk=3_000) as remote:
+        got = remote.intersect(o, d).compute()
+        want = forest.intersect(o, d)
+        assert isinstance(got, hitscan.InstanceHits) and want.hit.mean() > 0.1
+        for f in ("t", "prim", "instance", "u", "v"):
+            np.testing.assert_array_equal(getattr(got, f), getattr(want, f))
+        np.testing.assert_array_equal(got.points(), want.points())
+        np.testing.assert_array_equal(remote.occluded(o, d, tmax=2.0).compute(),
+                                      forest.occluded(o, d, tmax=2.0))
+        np.testing.assert_array_equal(remote.visible(o, o + d).compute(), forest.visible(o, o + d))
+        with pytest.raises(hitscan.HitscanError, match="not for instanced"):
+            remote.closest_points(o)
+        with pytest.raises(hitscan.HitscanError, match="names no instance"):
+            remote.intersect(o, d, exclude_prim=np.zeros(len(o), int))
