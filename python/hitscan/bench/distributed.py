@@ -125,7 +125,7 @@ def run_distributed_bench(mesh, rays: int = 1 << 21, workers=(1, 2), chunks=CHUN
               "machine": _machine()}
     for w in workers:
         with LocalCluster(n_workers=w, threads_per_worker=1, processes=True,
-                          dashboard_address=None) as cluster, Client(cluster) as client:
+                          dashboard_address=":0") as cluster, Client(cluster) as client:
             for mode in ("shipped", "generated"):
                 c = cluster_speeds(scene, client, o, d, tmax, query, chunks, repeat, mode)
                 c["workers"] = w
