@@ -86,10 +86,12 @@ TEST(Interrupt, PollRunsOnTheCallingThreadOnly) {
   const std::thread::id caller = std::this_thread::get_id();
   std::atomic<int> polls{0}, elsewhere{0};
   const Clock::time_point start = Clock::now();
+  // Stops at the third poll once 0.1 s have passed: on a loaded machine the first poll can
+  // come later than that (the rays are checked first), and must not be the only one.
   interrupt.poll = [&] {
     ++polls;
     if (std::this_thread::get_id() != caller) ++elsewhere;
-    return seconds_since(start) > 0.1 * time_scale;
+    return polls >= 3 && seconds_since(start) > 0.1 * time_scale;
   };
   std::vector<std::uint8_t> out(rays.size());
   EXPECT_THROW(accel.occluded(rays.view(), out.data(), {0, &interrupt}), Error);
