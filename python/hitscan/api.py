@@ -807,21 +807,22 @@ def update_policy(where: str, rebuild: Any, max_sah_growth: Any) -> float:
     return float(max_sah_growth)
 
 
-def _exclude_prim(where: str, value: Any, count: int) -> np.ndarray | None:
+def _exclude_prim(where: str, value: Any, count: int, name: str = "exclude_prim",
+                  what: str = "a triangle id") -> np.ndarray | None:
     """exclude_prim as the core reads it: (N,) int32, -1 for none; the core checks the ids
-    against the mesh."""
+    against the mesh. name and what: for other per-ray ids (an instance's)."""
     if value is None:
         return None
-    arr = _array(where, "exclude_prim", value, kinds="iu")
+    arr = _array(where, name, value, kinds="iu")
     if arr.ndim == 0:
         arr = np.full(count, arr)
     if arr.shape != (count,):
-        raise HitscanError(f"{where}: exclude_prim has shape {arr.shape}; expected ({count},) "
-                           "(one triangle id per ray, -1 for none)")
+        raise HitscanError(f"{where}: {name} has shape {arr.shape}; expected ({count},) "
+                           f"({what} per ray, -1 for none)")
     if arr.size and (int(arr.min()) < -1 or int(arr.max()) > np.iinfo(np.int32).max):
         i = int(np.argmax((arr < -1) | (arr > np.iinfo(np.int32).max)))
-        raise HitscanError(f"{where}: exclude_prim[{i}] = {int(arr[i])}; expected -1 (none) "
-                           "or a triangle id")
+        raise HitscanError(f"{where}: {name}[{i}] = {int(arr[i])}; expected -1 (none) "
+                           f"or {what}")
     return np.ascontiguousarray(arr, dtype=np.int32)
 
 

@@ -19,8 +19,8 @@ import numpy as np
 
 from . import _core
 from ._core import HitscanError
-from .api import (Hits, Scene, _array, _ray_rows, _threads, as_mesh, build, prepare_rays,
-                  update_policy)
+from .api import (Hits, Scene, _array, _exclude_prim, _ray_rows, _threads, as_mesh, build,
+                  prepare_rays, update_policy)
 from .surface import surface_normals, surface_points
 
 
@@ -105,19 +105,8 @@ def _exclusion(where: str, exclude: Any, count: int):
     if not isinstance(exclude, (tuple, list)) or len(exclude) != 2:
         raise HitscanError(f"{where}: exclude = {type(exclude).__name__}; expected a pair "
                            "(prim, instance) of (N,) arrays, -1 for none")
-    out = []
-    for name, value in zip(("exclude prim", "exclude instance"), exclude):
-        arr = _array(where, name, value, kinds="iu")
-        if arr.ndim == 0:
-            arr = np.full(count, arr)
-        if arr.shape != (count,):
-            raise HitscanError(f"{where}: {name} has shape {arr.shape}; expected ({count},)")
-        if arr.size and (int(arr.min()) < -1 or int(arr.max()) > np.iinfo(np.int32).max):
-            i = int(np.argmax((arr < -1) | (arr > np.iinfo(np.int32).max)))
-            raise HitscanError(f"{where}: {name}[{i}] = {int(arr[i])}; expected -1 (none) or "
-                               "an id")
-        out.append(np.ascontiguousarray(arr, dtype=np.int32))
-    return out[0], out[1]
+    return (_exclude_prim(where, exclude[0], count, "exclude prim", "a triangle id"),
+            _exclude_prim(where, exclude[1], count, "exclude instance", "an instance"))
 
 
 class Instances:

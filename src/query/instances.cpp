@@ -202,6 +202,31 @@ Bvh2 build_top(const std::vector<Aabb>& boxes, unsigned threads) {
 
 Aabb root_box(const Bvh2& top) { return top.nodes.empty() ? Aabb{} : top.nodes[0].box; }
 
+/// The SAH cost of a top level (instances as leaves of cost 1), 0 with no instance.
+double top_cost(const Bvh2& top) { return top.nodes.empty() ? 0.0 : sah_cost(top, SahCosts{}); }
+
+/// Where the instances lie: the meshes' bounds now, each transform's inverse and world box.
+/// Throws, naming the transform, for a bad one (build and set_transforms check the same).
+struct Placements {
+  std::vector<Vec3f> mesh_lo, mesh_hi;
+  std::vector<Inverse> inverses;
+  std::vector<Aabb> boxes;
+
+  Placements(const std::vector<std::shared_ptr<const Accel>>& meshes,
+             const std::vector<Transform>& transforms,
+             const std::vector<std::uint32_t>& mesh_index, const char* where) {
+    for (const auto& m : meshes)
+      mesh_lo.push_back(m->mesh().bounds_min()), mesh_hi.push_back(m->mesh().bounds_max());
+    inverses.reserve(transforms.size());
+    boxes.reserve(transforms.size());
+    for (std::size_t i = 0; i < transforms.size(); ++i) {
+      inverses.push_back(invert(transforms[i], i, where));
+      const std::uint32_t k = mesh_index[i];
+      boxes.push_back(world_box(transforms[i], mesh_lo[k], mesh_hi[k]));
+    }
+  }
+};
+
 }  // namespace
 
 template <bool any_hit>
@@ -271,21 +296,16 @@ Instances Instances::build(std::vector<std::shared_ptr<const Accel>> meshes,
                   std::string(where) + ": mesh_index[" + std::to_string(i) + "] = " +
                       std::to_string(mesh_index[i]) + "; expected an index in [0, " +
                       std::to_string(meshes.size()) + ")");
-  for (const auto& m : meshes)
-    impl->mesh_lo.push_back(m->mesh().bounds_min()), impl->mesh_hi.push_back(m->mesh().bounds_max());
-  impl->inverses.reserve(transforms.size());
-  impl->boxes.reserve(transforms.size());
-  for (std::size_t i = 0; i < transforms.size(); ++i) {
-    impl->inverses.push_back(invert(transforms[i], i, where));
-    const std::uint32_t k = mesh_index[i];
-    impl->boxes.push_back(world_box(transforms[i], impl->mesh_lo[k], impl->mesh_hi[k]));
-  }
+  Placements placed(meshes, transforms, mesh_index, where);
+  impl->mesh_lo = std::move(placed.mesh_lo), impl->mesh_hi = std::move(placed.mesh_hi);
+  impl->inverses = std::move(placed.inverses);
+  impl->boxes = std::move(placed.boxes);
   impl->meshes = std::move(meshes);
   impl->transforms = std::move(transforms);
   impl->mesh_index = std::move(mesh_index);
   impl->top = build_top(impl->boxes, threads);
   impl->scene = root_box(impl->top);
-  impl->build_sah = impl->top.nodes.empty() ? 0.0 : sah_cost(impl->top, SahCosts{});
+  impl->build_sah = top_cost(impl->top);
   impl->build_box_per_area = box_per_area(impl->scene, impl->boxes);
   impl->top_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -307,24 +327,14 @@ UpdateReport Instances::set_transforms(const std::vector<Transform>& transforms,
                                                format_number(options.max_sah_growth) +
                                                "; expected a number >= 1");
   // Everything new is made aside, then swapped in: a refused call changes nothing.
-  std::vector<Vec3f> mesh_lo, mesh_hi;
-  for (const auto& m : s.meshes)
-    mesh_lo.push_back(m->mesh().bounds_min()), mesh_hi.push_back(m->mesh().bounds_max());
-  std::vector<Inverse> inverses;
-  std::vector<Aabb> boxes;
-  inverses.reserve(transforms.size());
-  boxes.reserve(transforms.size());
-  for (std::size_t i = 0; i < transforms.size(); ++i) {
-    inverses.push_back(invert(transforms[i], i, where));
-    const std::uint32_t k = s.mesh_index[i];
-    boxes.push_back(world_box(transforms[i], mesh_lo[k], mesh_hi[k]));
-  }
-  // The top tree holds only the instances with triangles; which ones is fixed by the faces.
+  Placements placed(s.meshes, transforms, s.mesh_index, where);
+  const std::vector<Aabb>& boxes = placed.boxes;
+  // The top tree keeps the instances it was built over (every mesh has vertices, so every
+  // world box stays non-empty); only their boxes move.
   UpdateReport report;
   Bvh2 top = s.top;
   double build_sah = s.build_sah, build_box_per_area = s.build_box_per_area;
   std::size_t refits = s.refits;
-  const auto cost_of = [](const Bvh2& t) { return t.nodes.empty() ? 0.0 : sah_cost(t, SahCosts{}); };
   const auto growth_of = [&](const Bvh2& t, double cost) {
     const double now = cost * box_per_area(root_box(t), boxes);
     const double then = build_sah * build_box_per_area;
@@ -334,7 +344,7 @@ UpdateReport Instances::set_transforms(const std::vector<Transform>& transforms,
   if (!rebuild) {
     refit(top, std::span<const Aabb>(boxes), ThreadPool::global(), options.threads);
     report.refitted = true;
-    report.refit_sah_cost = cost_of(top);
+    report.refit_sah_cost = top_cost(top);
     report.refit_sah_growth = growth_of(top, report.refit_sah_cost);
     rebuild = options.rebuild == Rebuild::automatic &&
               report.refit_sah_growth > options.max_sah_growth;
@@ -342,18 +352,18 @@ UpdateReport Instances::set_transforms(const std::vector<Transform>& transforms,
   }
   if (rebuild) {
     top = build_top(boxes, options.threads);
-    build_sah = cost_of(top);
+    build_sah = top_cost(top);
     build_box_per_area = box_per_area(root_box(top), boxes);
     refits = 0;
     report.rebuilt = true;
   }
-  report.sah_cost = cost_of(top);
+  report.sah_cost = top_cost(top);
   report.build_sah_cost = build_sah;
   report.sah_growth = growth_of(top, report.sah_cost);
   s.transforms = transforms;
-  s.inverses = std::move(inverses);
-  s.boxes = std::move(boxes);
-  s.mesh_lo = std::move(mesh_lo), s.mesh_hi = std::move(mesh_hi);
+  s.inverses = std::move(placed.inverses);
+  s.boxes = std::move(placed.boxes);
+  s.mesh_lo = std::move(placed.mesh_lo), s.mesh_hi = std::move(placed.mesh_hi);
   s.top = std::move(top);
   s.scene = root_box(s.top);
   s.build_sah = build_sah, s.build_box_per_area = build_box_per_area, s.refits = refits;
@@ -437,7 +447,7 @@ InstanceStats Instances::stats() const {
                                         sizeof(std::uint32_t));
   st.memory_bytes = st.top_memory_bytes + st.mesh_memory_bytes;
   st.top_build_seconds = s.top_seconds;
-  st.top_sah_cost = s.top.nodes.empty() ? 0.0 : sah_cost(s.top, SahCosts{});
+  st.top_sah_cost = top_cost(s.top);
   st.top_build_sah_cost = s.build_sah;
   st.top_refits = s.refits;
   return st;
