@@ -58,6 +58,16 @@ HITSCAN_INLINE Triangle lane_triangle(const Tri4& b, int lane) {
   return {vertex(0), vertex(1), vertex(2)};
 }
 
+/// Lanes whose three edge functions share one strict sign: the ray passes inside the
+/// triangle, off its edges. This is exactly "no mixed signs and no zero" of the scalar test
+/// (geometry/triangle.hpp) for finite values; NaN lanes (padding, some degenerate triangles)
+/// compare false everywhere, so they are never inside, as the scalar test's NaN t never hits.
+template <int W>
+HITSCAN_INLINE unsigned strictly_inside(Vec<W> u, Vec<W> v, Vec<W> w, Vec<W> zero) {
+  return (mask_gt(u, zero) & mask_gt(v, zero) & mask_gt(w, zero)) |
+         (mask_lt(u, zero) & mask_lt(v, zero) & mask_lt(w, zero));
+}
+
 /// The watertight test of four triangles at once; records hits in q like test_triangle.
 /// Returns true when the policy says stop.
 template <typename Policy, int KZ, typename Counters>
@@ -79,14 +89,15 @@ HITSCAN_INLINE bool intersect_block(const Tri4& b, const WideTriangleRay& r,
   const V u = cx * by - cy * bx, v = ax * cy - ay * cx, w = bx * ay - by * ax;
   const V zero = V::set1(0.0f);
   const unsigned on_edge = mask_eq(u, zero) | mask_eq(v, zero) | mask_eq(w, zero);
-  const unsigned mixed_signs = (mask_lt(u, zero) | mask_lt(v, zero) | mask_lt(w, zero)) &
-                               (mask_gt(u, zero) | mask_gt(v, zero) | mask_gt(w, zero));
+  const unsigned inside = strictly_inside(u, v, w, zero) & 0xfu;
+  // Most blocks stop here, before the determinant's division and t.
+  if (!inside && !on_edge) [[likely]] return false;
   const V det = u + v + w;
   const V inv_det = V::set1(1.0f) / det;
   const V t = (u * az + v * bz + w * cz) * r.sz * inv_det;
-  unsigned hit = ~mixed_signs & ~mask_eq(det, zero) & mask_gt(t, V::set1(q.tmin)) &
-                 mask_lt(t, V::set1(q.tmax)) & ~on_edge & 0xfu;
-  if (!hit && !on_edge) [[likely]] return false;
+  unsigned hit = inside & ~mask_eq(det, zero) & mask_gt(t, V::set1(q.tmin)) &
+                 mask_lt(t, V::set1(q.tmax));
+  if (!hit && !on_edge) return false;
 
   alignas(16) float ts[4], us[4], vs[4];
   t.store(ts), (v * inv_det).store(us), (w * inv_det).store(vs);

@@ -275,13 +275,12 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lan
         const V u = cx * by - cy * bx, v = ax * cy - ay * cx, w = bx * ay - by * ax;
         const unsigned on_edge =
             (mask_eq(u, zero) | mask_eq(v, zero) | mask_eq(w, zero)) & active;
-        const unsigned mixed_signs = (mask_lt(u, zero) | mask_lt(v, zero) | mask_lt(w, zero)) &
-                                     (mask_gt(u, zero) | mask_gt(v, zero) | mask_gt(w, zero));
+        const unsigned inside = strictly_inside(u, v, w, zero) & active;
+        if (!inside && !on_edge) continue;  // no division when no ray passes inside
         const V det = u + v + w;
         const V inv_det = V::set1(1.0f) / det;
         const V t = (u * az + v * bz + w * cz) * vsz * inv_det;
-        unsigned hit = ~mixed_signs & ~mask_eq(det, zero) & mask_gt(t, vtmin) &
-                       mask_lt(t, V::load(tmax)) & ~on_edge & active;
+        unsigned hit = inside & ~mask_eq(det, zero) & mask_gt(t, vtmin) & mask_lt(t, V::load(tmax));
         if (!hit && !on_edge) continue;
         alignas(64) float ts[packet_size], us[packet_size], vs[packet_size];
         t.store(ts), (v * inv_det).store(us), (w * inv_det).store(vs);
