@@ -171,18 +171,20 @@ HITSCAN_INLINE void trace_wide_from(const BvhN<N>& bvh, const WatertightRay& wr,
           current = stack[--top];
           continue;
         }
-        // Pushed straight onto the stack, insertion-sorted by decreasing distance, so the
-        // nearest ends on top and is popped at once (no copy of a sorted array).
+        // Each hit child goes straight to its place in the order of decreasing distance, so
+        // the nearest ends on top and is popped at once. Its place is the number of hit
+        // children farther away (or as far, earlier in the node), counted with one compare
+        // of all N entry distances: no branch on the distances, which an insertion sort
+        // mispredicts at every step.
+        hit |= 1u << k;
         const std::size_t base = top;
-        for (;;) {
-          const Entry e{node.child[k], node.blocks[k], ts[k]};
-          std::size_t j = top++;
-          for (; j > base && stack[j - 1].t_near < e.t_near; --j) stack[j] = stack[j - 1];
-          stack[j] = e;
-          if (!hit) break;
-          k = __builtin_ctz(hit);
-          hit &= hit - 1;
+        for (unsigned m = hit; m; m &= m - 1) {
+          const int c = __builtin_ctz(m);
+          const Vec<N> tc = Vec<N>::set1(ts[c]);
+          const unsigned farther = (mask_gt(t_near, tc) | (mask_eq(t_near, tc) & ((1u << c) - 1u))) & hit;
+          stack[base + std::size_t(__builtin_popcount(farther))] = Entry{node.child[c], node.blocks[c], ts[c]};
         }
+        top += std::size_t(__builtin_popcount(hit));
         current = stack[--top];
         continue;
       }
