@@ -21,25 +21,32 @@ HITSCAN_INLINE RayQuery ray_query(const RayBatchView& rays, std::size_t i) {
   return q;
 }
 
-/// Writes ray i's answer: its hit (ClosestHit) or occlusion flag (AnyHit), and its counters.
+/// Writes ray i's answer: its hit (ClosestHit: t, u, v of prim, when found) or occlusion flag
+/// (AnyHit), and its counters.
 template <typename Policy, typename Counters>
-HITSCAN_INLINE void store_result(std::size_t i, const RayQuery& q, const Counters& c,
-                                 const HitBatchView& hits, std::uint8_t* out,
-                                 const CounterBatchView* counters) {
-  const bool found = q.found();
+HITSCAN_INLINE void store_answer(std::size_t i, bool found, float t, float u, float v,
+                                 std::uint32_t prim, const Counters& c, const HitBatchView& hits,
+                                 std::uint8_t* out, const CounterBatchView* counters) {
   if constexpr (Policy::stop_at_first_hit) {
     out[i] = found ? 1 : 0;
   } else {
-    hits.t[i] = found ? q.hit.t : std::numeric_limits<float>::infinity();
-    hits.prim[i] = found ? static_cast<std::int32_t>(q.prim) : invalid_prim;
-    if (hits.u) hits.u[i] = found ? q.hit.u : 0.0f;
-    if (hits.v) hits.v[i] = found ? q.hit.v : 0.0f;
+    hits.t[i] = found ? t : std::numeric_limits<float>::infinity();
+    hits.prim[i] = found ? static_cast<std::int32_t>(prim) : invalid_prim;
+    if (hits.u) hits.u[i] = found ? u : 0.0f;
+    if (hits.v) hits.v[i] = found ? v : 0.0f;
   }
   if constexpr (std::is_same_v<Counters, RayCounters>) {
     if (counters->nodes_visited) counters->nodes_visited[i] = c.nodes;
     if (counters->boxes_tested) counters->boxes_tested[i] = c.boxes;
     if (counters->triangles_tested) counters->triangles_tested[i] = c.triangles;
   }
+}
+
+template <typename Policy, typename Counters>
+HITSCAN_INLINE void store_result(std::size_t i, const RayQuery& q, const Counters& c,
+                                 const HitBatchView& hits, std::uint8_t* out,
+                                 const CounterBatchView* counters) {
+  store_answer<Policy>(i, q.found(), q.hit.t, q.hit.u, q.hit.v, q.prim, c, hits, out, counters);
 }
 
 /// Runs trace(RayQuery&, Counters&) on rays [begin, end). ClosestHit writes hits, AnyHit out.

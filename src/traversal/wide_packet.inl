@@ -132,15 +132,38 @@ struct alignas(64) PacketRays {
   }
 };
 
-/// One lane of p alone, from `from` (the root, whose test p has done, or a packet's subtree);
-/// out of line, so that the packet loops stay small.
+/// The answers of a packet's rays, lane by lane; a ray's t is its PacketRays::tmax once
+/// prim is set.
+struct alignas(64) PacketHits {
+  float u[packet_size], v[packet_size];
+  std::uint32_t prim[packet_size];
+
+  HITSCAN_INLINE void clear() {
+    for (int l = 0; l < packet_size; ++l) prim[l] = RayQuery{}.prim;
+  }
+  HITSCAN_INLINE bool found(int l) const { return prim[l] != RayQuery{}.prim; }
+  /// Takes lane l's answer from a query traced alone, if it found one.
+  HITSCAN_INLINE void take(int l, const RayQuery& q, float* tmax) {
+    if (!q.found()) return;
+    prim[l] = q.prim, u[l] = q.hit.u, v[l] = q.hit.v;
+    tmax[l] = q.tmax;
+  }
+};
+
+/// One lane of p alone, from `from` (the root, whose test p has done, or a packet's subtree),
+/// its query built here from p's lanes and its answer written back to h and p.tmax: packets
+/// whose rays stay together never build one. Out of line, so that the packet loops stay
+/// small.
 template <typename Policy, int N, typename Counters>
-[[gnu::noinline]] void trace_lane(const BvhN<N>& bvh, const PacketRays& p, int l, RayQuery* q,
-                                  const WatertightRay* wr, Counters* c, WideEntry from) {
-  with_dominant_axis(wr[l], [&]<int KZ>() {
-    trace_wide_from<Policy, KZ>(bvh, wr[l], WideBoxRay<N>::make(p.box_ray(l)),
-                                WideTriangleRay::make(wr[l]), q[l], c[l], from);
+[[gnu::noinline]] void trace_lane(const BvhN<N>& bvh, PacketRays& p, int l, PacketHits& h,
+                                  Counters& c, WideEntry from) {
+  RayQuery q = p.query(l);
+  const WatertightRay wr = p.watertight(l);
+  with_dominant_axis(wr, [&]<int KZ>() {
+    trace_wide_from<Policy, KZ>(bvh, wr, WideBoxRay<N>::make(p.box_ray(l)),
+                                WideTriangleRay::make(wr), q, c, from);
   });
+  h.take(l, q, p.tmax);
 }
 
 struct alignas(64) PacketEntry {
@@ -148,16 +171,16 @@ struct alignas(64) PacketEntry {
   std::uint32_t child, blocks, mask;
 };
 
-/// The rays `lanes` of p (all entering the root box) as one packet; q, wr and counters are per
-/// lane, q[l].tmax is the ray's tmax on return. Coherent packets (Mixed = false: one octant,
+/// The rays `lanes` of p (all entering the root box) as one packet; counters are per
+/// lane, h and p.tmax hold each ray's answer on return. Coherent packets (Mixed = false: one octant,
 /// one dominant axis KZ) share the near and far planes of every box and test each triangle
 /// against all rays at once. Mixed packets (any octants and axes, KZ unused) choose the planes
 /// per lane with a blend and test leaves ray by ray with the single-ray block test: they still
 /// share the fetch and the test of every node among rays that start close together, as
 /// diffuse bounces from neighbouring pixels do.
 template <typename Policy, bool Mixed, int KZ, int N, typename Counters>
-HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lanes, RayQuery* q,
-                                 const WatertightRay* wr, Counters* counters) {
+HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lanes, PacketHits& h,
+                                 Counters* counters) {
   using V = Vec<packet_size>;
   constexpr int KX = (KZ + 1) % 3, KY = (KZ + 2) % 3;
   float* const tmax = p.tmax;
@@ -206,10 +229,8 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lan
     if (__builtin_popcount(active) < packet_min_active) {
       for (unsigned m = active; m; m &= m - 1) {
         const int l = __builtin_ctz(m);
-        q[l].tmax = tmax[l];
-        trace_lane<Policy>(bvh, p, l, q, wr, counters, WideEntry{child, blocks, stack[top].t_near[l]});
-        tmax[l] = q[l].tmax;
-        if (Policy::stop_at_first_hit && q[l].found()) alive &= ~(1u << l);
+        trace_lane<Policy>(bvh, p, l, h, counters[l], WideEntry{child, blocks, stack[top].t_near[l]});
+        if (Policy::stop_at_first_hit && h.found(l)) alive &= ~(1u << l);
       }
       continue;
     }
@@ -247,14 +268,15 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lan
     if constexpr (Mixed) {  // the leaf ray by ray, each in its own axis permutation
       for (unsigned m = active; m; m &= m - 1) {
         const int l = __builtin_ctz(m);
-        q[l].tmax = tmax[l];
-        const WideTriangleRay tr = WideTriangleRay::make(wr[l]);
-        with_dominant_axis(wr[l], [&]<int K>() {
+        RayQuery q = p.query(l);
+        const WatertightRay wr = p.watertight(l);
+        const WideTriangleRay tr = WideTriangleRay::make(wr);
+        with_dominant_axis(wr, [&]<int K>() {
           for (std::uint32_t b = child; b < child + blocks; ++b)
-            if (intersect_block<Policy, K>(bvh.blocks[b], tr, wr[l], q[l], counters[l])) break;
+            if (intersect_block<Policy, K>(bvh.blocks[b], tr, wr, q, counters[l])) break;
         });
-        tmax[l] = q[l].tmax;
-        if (Policy::stop_at_first_hit && q[l].found()) alive &= ~(1u << l);
+        h.take(l, q, tmax);
+        if (Policy::stop_at_first_hit && h.found(l)) alive &= ~(1u << l);
       }
       if (Policy::stop_at_first_hit && !alive) break;
       continue;
@@ -286,19 +308,19 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lan
         t.store(ts), (v * inv_det).store(us), (w * inv_det).store(vs);
         for (unsigned m = on_edge; m; m &= m - 1) {  // decided in double by the scalar test
           const int l = __builtin_ctz(m);
-          TriangleHit h;
-          if (intersect_triangle<KZ>(wr[l], lane_triangle(blk, lane), tmin[l], tmax[l], h)) {
+          TriangleHit th;
+          if (intersect_triangle<KZ>(p.watertight(l), lane_triangle(blk, lane), tmin[l], tmax[l], th)) {
             hit |= 1u << l;
-            ts[l] = h.t, us[l] = h.u, vs[l] = h.v;
+            ts[l] = th.t, us[l] = th.u, vs[l] = th.v;
           }
         }
         if (p.excluding) [[unlikely]]  // the triangle a lane leaves is no hit for it
           for (unsigned m = hit; m; m &= m - 1)
-            if (blk.id[lane] == q[__builtin_ctz(m)].exclude) hit &= ~(m & -m);
+            if (blk.id[lane] == p.exclude[__builtin_ctz(m)]) hit &= ~(m & -m);
         for (unsigned m = hit; m; m &= m - 1) {
           const int l = __builtin_ctz(m);
-          q[l].hit = {ts[l], us[l], vs[l]};
-          q[l].prim = blk.id[lane];
+          h.u[l] = us[l], h.v[l] = vs[l];
+          h.prim[l] = blk.id[lane];
           tmax[l] = ts[l];
         }
         if constexpr (Policy::stop_at_first_hit) {
@@ -309,7 +331,6 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lan
     }
     if (Policy::stop_at_first_hit && !alive) break;
   }
-  for (unsigned m = lanes; m; m &= m - 1) q[__builtin_ctz(m)].tmax = tmax[__builtin_ctz(m)];
 }
 
 /// Rays [begin, end) in groups of 16 consecutive rays: set up and tested against the root box
@@ -323,32 +344,31 @@ void trace_wide_batch_packets(const BvhN<N>& bvh, const RayBatchView& rays, std:
   PacketRays p;
   for (; i + packet_size <= end; i += packet_size) {
     p.load(rays, i, bvh.root_box);
-    RayQuery q[packet_size];
-    WatertightRay wr[packet_size];
+    PacketHits h;
+    h.clear();
     Counters c[packet_size];
     count_lanes(c, 0xffffu, &Counters::box);  // the root box
-    for (int l = 0; l < packet_size; ++l) q[l] = p.query(l);
     const unsigned enters = p.enters;
     if (enters) {
-      for (unsigned m = enters; m; m &= m - 1) wr[__builtin_ctz(m)] = p.watertight(__builtin_ctz(m));
       if (__builtin_popcount(enters) >= packet_min_active && p.coherent(enters)) {
-        switch (wr[__builtin_ctz(enters)].kz) {
-          case 0: trace_packet<Policy, false, 0>(bvh, p, enters, q, wr, c); break;
-          case 1: trace_packet<Policy, false, 1>(bvh, p, enters, q, wr, c); break;
-          default: trace_packet<Policy, false, 2>(bvh, p, enters, q, wr, c); break;
+        switch (p.kz[__builtin_ctz(enters)]) {
+          case 0: trace_packet<Policy, false, 0>(bvh, p, enters, h, c); break;
+          case 1: trace_packet<Policy, false, 1>(bvh, p, enters, h, c); break;
+          default: trace_packet<Policy, false, 2>(bvh, p, enters, h, c); break;
         }
       } else if (__builtin_popcount(enters) >= packet_min_mixed &&
                  p.close_origins(enters, bvh.root_box, packet_mixed_spread)) {
-        trace_packet<Policy, true, 0>(bvh, p, enters, q, wr, c);
+        trace_packet<Policy, true, 0>(bvh, p, enters, h, c);
       } else {
         for (unsigned m = enters; m; m &= m - 1) {
           const int l = __builtin_ctz(m);
-          trace_lane<Policy>(bvh, p, l, q, wr, c, WideEntry{0, 0, p.t_root[l]});
+          trace_lane<Policy>(bvh, p, l, h, c[l], WideEntry{0, 0, p.t_root[l]});
         }
       }
     }
     for (int l = 0; l < packet_size; ++l)
-      store_result<Policy>(i + std::size_t(l), q[l], c[l], hits, out, counters);
+      store_answer<Policy>(i + std::size_t(l), h.found(l), p.tmax[l], h.u[l], h.v[l], h.prim[l],
+                           c[l], hits, out, counters);
   }
   trace_wide_batch<Policy, N, Counters>(bvh, rays, i, end, hits, out, counters);
 }
