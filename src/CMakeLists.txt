@@ -20,6 +20,7 @@ add_library(hitscan STATIC
   query/octree_structure.cpp
   query/dacrt_structure.cpp
   metrics/tree_quality.cpp
+  traversal/ray_order.cpp
   traversal/wide.cpp
   traversal/wide_scalar.cpp
   traversal/wide_sse4.cpp

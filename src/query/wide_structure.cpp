@@ -10,6 +10,7 @@
 #include "optimize/refit.hpp"
 #include "query/bvh2_structure.hpp"
 #include "query/node_boxes.hpp"
+#include "traversal/ray_order.hpp"
 #include "traversal/wide.hpp"
 
 namespace hitscan {
@@ -44,6 +45,10 @@ class WideStructure final : public Structure {
                 const CounterBatchView* counters) const override {
     (packets_ ? kernels_->occluded_packets : kernels_->occluded)(bvh_, rays, begin, end, out,
                                                                  counters);
+  }
+  /// Windows that the packet kernels may reorder (traversal/ray_order.hpp).
+  std::size_t ray_grain(std::size_t count) const override {
+    return packets_ ? ray_order_window(count) : Structure::ray_grain(count);
   }
   bool supports_all_hits() const override { return true; }
   void intersect_all(const RayBatchView& rays, std::size_t begin, std::size_t end,

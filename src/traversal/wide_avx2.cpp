@@ -9,12 +9,14 @@
 #include <cstring>
 #include <limits>
 #include <utility>
+#include <vector>
 #include <type_traits>
 
 #include "geometry/aabb.hpp"
 #include "geometry/triangle.hpp"
 #include "layouts/bvhn.hpp"
 #include "traversal/batch.hpp"
+#include "traversal/ray_order.hpp"
 #include "traversal/wide.hpp"
 
 #pragma GCC push_options

@@ -201,9 +201,9 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lan
     V t0 = vbox_tmin, t1 = V::load(tmax) + vslack;
     for (int a = 0; a < 3; ++a) {
       if constexpr (Mixed) {
-        const V l = V::set1(lo[a]), h = V::set1(hi[a]);
-        t0 = max_of((select_negative(dir[a], h, l) - o[a]) * id[a], t0);
-        t1 = min_of((select_negative(dir[a], l, h) - o[a]) * id_far[a], t1);
+        const V lo_plane = V::set1(lo[a]), hi_plane = V::set1(hi[a]);
+        t0 = max_of((select_negative(dir[a], hi_plane, lo_plane) - o[a]) * id[a], t0);
+        t1 = min_of((select_negative(dir[a], lo_plane, hi_plane) - o[a]) * id_far[a], t1);
       } else {
         const float near_plane = negative[a] ? hi[a] : lo[a], far_plane = negative[a] ? lo[a] : hi[a];
         t0 = max_of((V::set1(near_plane) - o[a]) * id[a], t0);
@@ -337,9 +337,9 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lan
 /// together; those that enter it travel as a packet when they are coherent, else alone.
 /// Counted runs take the same paths.
 template <typename Policy, int N, typename Counters>
-void trace_wide_batch_packets(const BvhN<N>& bvh, const RayBatchView& rays, std::size_t begin,
-                              std::size_t end, const HitBatchView& hits, std::uint8_t* out,
-                              const CounterBatchView* counters) {
+void trace_packets(const BvhN<N>& bvh, const RayBatchView& rays, std::size_t begin,
+                   std::size_t end, const HitBatchView& hits, std::uint8_t* out,
+                   const CounterBatchView* counters) {
   std::size_t i = begin;
   PacketRays p;
   for (; i + packet_size <= end; i += packet_size) {
@@ -371,6 +371,27 @@ void trace_wide_batch_packets(const BvhN<N>& bvh, const RayBatchView& rays, std:
                            c[l], hits, out, counters);
   }
   trace_wide_batch<Policy, N, Counters>(bvh, rays, i, end, hits, out, counters);
+}
+
+/// Rays [begin, end) in windows of at most ray_order_max_rays: each in its given order, or,
+/// when its rays look like diffuse bounces (worth_reordering), as a copy in the order
+/// reorder_rays gives, whose answers are then written back to the caller's order.
+template <typename Policy, int N, typename Counters>
+void trace_wide_batch_packets(const BvhN<N>& bvh, const RayBatchView& rays, std::size_t begin,
+                              std::size_t end, const HitBatchView& hits, std::uint8_t* out,
+                              const CounterBatchView* counters) {
+  for (std::size_t first = begin; first < end; first += ray_order_max_rays) {
+    const std::size_t last = std::min(end, first + ray_order_max_rays);
+    if (!worth_reordering(rays, first, last, bvh.root_box)) {
+      trace_packets<Policy, N, Counters>(bvh, rays, first, last, hits, out, counters);
+      continue;
+    }
+    thread_local ReorderedWindow window;
+    window.gather(rays, first, last, bvh.root_box);
+    trace_packets<Policy, N, Counters>(bvh, window.rays(), 0, last - first, window.hits(hits),
+                                       window.occluded(out), window.counters(counters));
+    window.scatter(hits, out, counters);
+  }
 }
 
 template <int N>

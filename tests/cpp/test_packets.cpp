@@ -5,6 +5,7 @@
 // coherent rays and never on incoherent ones.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include <random>
@@ -14,6 +15,7 @@
 #include "expect_hits.hpp"
 #include "hitscan/accel.hpp"
 #include "scenes.hpp"
+#include "traversal/ray_order.hpp"
 
 namespace hitscan::test {
 namespace {
@@ -221,10 +223,119 @@ TEST_P(Packets, MixedOctantRaysFromCloseOriginsMatchNaive) {
   }
 }
 
+/// Diffuse bounces as a renderer makes them: origins on a surface in scanline order (each
+/// a small step from the previous), directions over the whole sphere, some intervals ragged,
+/// some rays leaving a triangle (exclude_prim).
+Rays diffuse_bounces(const Scene& scene, std::size_t count, std::uint64_t seed,
+                     std::vector<std::int32_t>& exclude) {
+  Vec3f lo, hi;
+  scene.bounds(lo, hi);
+  const Vec3f side = hi - lo;
+  std::mt19937 rng{std::uint32_t(seed)};
+  std::uniform_real_distribution<float> unit(-1.0f, 1.0f);
+  Rays rays;
+  exclude.assign(count, invalid_prim);
+  const std::size_t row = 128;
+  for (std::size_t i = 0; i < count; ++i) {
+    const float x = float(i % row) / float(row), y = float(i / row) / float(count / row + 1);
+    const Vec3f o{lo.x + side.x * (0.2f + 0.6f * x), lo.y + side.y * (0.2f + 0.6f * y),
+                  lo.z + side.z * 0.5f};
+    Vec3f d{unit(rng), unit(rng), unit(rng)};
+    if (d.x == 0 && d.y == 0 && d.z == 0) d.x = 1.0f;
+    const float t1 = i % 5 == 0 ? 0.1f * side.x : inf;
+    rays.add(o, d, i % 11 == 0 ? 1e-3f : 0.0f, t1);
+    if (i % 3 == 0) exclude[i] = std::int32_t(i % scene.face_count());
+  }
+  return rays;
+}
+
+// Large batches of diffuse bounces are traced window by window in another order
+// (traversal/ray_order.hpp) and answered in the caller's: the same hits as naive, on one
+// thread (one window after another) and on all (windows as the pool's chunks), with
+// excluded triangles, and with the counters of each ray at its own index.
+TEST_P(Packets, ReorderedDiffuseBouncesAnswerInTheCallersOrder) {
+  for (Scene scene : {random_soup(2000, 61), closed_sphere(12), with_degenerates(600, 62)}) {
+    SCOPED_TRACE(scene.name);
+    std::vector<std::int32_t> exclude;
+    const Rays rays = diffuse_bounces(scene, 9000, 63, exclude);
+    RayBatchView view = rays.view();
+    Vec3f lo, hi;
+    scene.bounds(lo, hi);
+    ASSERT_TRUE(worth_reordering(view, 0, view.count, {lo, hi})) << "the test rays would not be reordered";
+    const Mesh mesh = scene.mesh();
+    const Accel naive = Accel::build(mesh, {"naive"});
+    const Accel on = build(mesh, true), off = build(mesh, false);
+    for (bool excluding : {false, true}) {
+      view.exclude_prim = excluding ? exclude.data() : nullptr;
+      const Hits expected = intersect(naive, view);
+      const auto blocked = occluded(naive, view);
+      for (unsigned threads : {1u, 0u}) {
+        SCOPED_TRACE("threads " + std::to_string(threads) + (excluding ? ", excluding" : ""));
+        EXPECT_TRUE(hits_match(mesh, view, expected, intersect(on, view, {threads})));
+        EXPECT_EQ(occluded(on, view, {threads}), blocked);
+      }
+    }
+    // A ray's counters land at its index: the single-ray run counts the same work for a ray
+    // traced alone, so the counts agree wherever packets did not form, and rays that miss the
+    // root box count one box and nothing else in both.
+    view.exclude_prim = nullptr;
+    std::vector<std::uint32_t> boxes_on(rays.size()), boxes_off(rays.size());
+    std::vector<std::uint32_t> nodes_on(rays.size()), nodes_off(rays.size());
+    Hits h(rays.size());
+    on.intersect_counted(view, h.view(), {nodes_on.data(), boxes_on.data(), nullptr}, {1});
+    off.intersect_counted(view, h.view(), {nodes_off.data(), boxes_off.data(), nullptr}, {1});
+    std::size_t same = 0;
+    for (std::size_t i = 0; i < rays.size(); ++i) {
+      same += nodes_on[i] == nodes_off[i];
+      EXPECT_EQ(nodes_on[i] == 0, nodes_off[i] == 0) << describe_ray(view, i);
+    }
+    EXPECT_GT(same, rays.size() / 2) << "counters written to other rays' indices";
+    EXPECT_NE(nodes_on, nodes_off) << "the reordered rays never travelled as packets";
+  }
+}
+
 TEST_P(Packets, StatsSayWhetherPacketsAreOn) {
   const Mesh mesh = cases().front().scene.mesh();
   EXPECT_EQ(build(mesh, true).stats().extra.at("packets"), 1.0);
   EXPECT_EQ(build(mesh, false).stats().extra.at("packets"), 0.0);
+}
+
+// Only diffuse-like batches are reordered, and the order is a permutation grouping the
+// rays by octant, then by cell, keeping the given order within a cell.
+TEST(RayOrder, ReordersDiffuseBouncesOnlyIntoAStablePermutationByOctantAndCell) {
+  const Scene scene = random_soup(2000, 71);
+  Vec3f lo, hi;
+  scene.bounds(lo, hi);
+  const Aabb box{lo, hi};
+  std::vector<std::int32_t> exclude;
+  const Rays diffuse = diffuse_bounces(scene, 5000, 72, exclude);
+  const Rays camera = primary_rays(scene, 80, 64), random = random_rays(scene, 5000, 73);
+  EXPECT_TRUE(worth_reordering(diffuse.view(), 0, diffuse.size(), box));
+  EXPECT_FALSE(worth_reordering(camera.view(), 0, camera.size(), box)) << "coherent directions";
+  EXPECT_FALSE(worth_reordering(random.view(), 0, random.size(), box)) << "origins far apart";
+  EXPECT_FALSE(worth_reordering(diffuse.view(), 0, ray_order_min_rays - 1, box)) << "too few";
+
+  const RayBatchView view = diffuse.view();
+  std::vector<std::uint32_t> order;
+  reorder_rays(view, 1000, 5000, box, order);
+  ASSERT_EQ(order.size(), 4000u);
+  std::vector<std::uint32_t> sorted = order;
+  std::sort(sorted.begin(), sorted.end());
+  for (std::uint32_t k = 0; k < 4000; ++k) ASSERT_EQ(sorted[k], k) << "not a permutation";
+  const auto octant = [&](std::uint32_t k) {
+    const Vec3f d = view.direction(1000 + k);
+    return int(std::signbit(d.x)) | int(std::signbit(d.y)) << 1 | int(std::signbit(d.z)) << 2;
+  };
+  std::size_t runs = 1;
+  for (std::size_t k = 1; k < order.size(); ++k) {
+    ASSERT_LE(octant(order[k - 1]), octant(order[k])) << "octants out of order at " << k;
+    const Vec3f a = view.origin(1000 + order[k - 1]), b = view.origin(1000 + order[k]);
+    if (octant(order[k - 1]) == octant(order[k]) && a.x == b.x && a.y == b.y) {
+      EXPECT_LT(order[k - 1], order[k]) << "equal keys out of their given order";
+    }
+    runs += octant(order[k - 1]) != octant(order[k]);
+  }
+  EXPECT_EQ(runs, 8u) << "one run per octant";
 }
 
 INSTANTIATE_TEST_SUITE_P(WideStructures, Packets, testing::ValuesIn(packet_variants()),
