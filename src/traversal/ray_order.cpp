@@ -9,9 +9,10 @@ namespace hitscan {
 namespace {
 
 constexpr int cell_bits = 7;  // per axis: a 128^3 grid over the scene box
-constexpr int digit_bits = 12;
+constexpr int digit_bits = 13;
 constexpr std::uint32_t digit_mask = (1u << digit_bits) - 1u;
-static_assert(3 + 3 * cell_bits <= 2 * digit_bits, "two radix passes cover the key");
+// The key: 24 (octant, axis) groups above the Morton code; two radix passes cover it.
+static_assert(24u << (3 * cell_bits) <= 1u << (2 * digit_bits));
 
 /// cell_spread[c]: the bits of c moved to every third position (Morton interleaving).
 constexpr std::array<std::uint32_t, 1u << cell_bits> cell_spread = [] {
@@ -68,7 +69,9 @@ void reorder_rays(const RayBatchView& rays, std::size_t begin, std::size_t end,
       const float c = std::clamp((o[a] - lo[a]) * scale[a], 0.0f, cells - 1.0f);
       morton |= cell_spread[std::uint32_t(c)] << a;
     }
-    const std::uint32_t key = octant(rays.directions + 3 * (begin + k)) << (3 * cell_bits) | morton;
+    const float* d = rays.directions + 3 * (begin + k);
+    const auto axis = std::uint32_t(largest_axis({std::abs(d[0]), std::abs(d[1]), std::abs(d[2])}));
+    const std::uint32_t key = (octant(d) * 3u + axis) << (3 * cell_bits) | morton;
     keys[k] = key;
     ++low[key & digit_mask], ++high[key >> digit_bits];
   }

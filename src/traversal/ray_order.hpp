@@ -2,8 +2,9 @@
 // Pharr et al. 1997 and Garanzha and Loop 2010, done per window on the CPU): rays whose
 // origins lie close to their neighbours' but whose directions point anywhere (diffuse
 // bounces and ambient-occlusion rays from neighbouring pixels) are traced in the order of
-// (direction octant, Morton code of the origin's cell), so that 16 consecutive rays share
-// their octant and start close together, and the packet kernels treat them as coherent.
+// (direction octant and dominant axis, Morton code of the origin's cell), so that 16
+// consecutive rays share both and start close together: the packet kernels treat them as
+// coherent.
 // The answers go back to each ray's own index: the caller's order is untouched.
 #pragma once
 
@@ -34,9 +35,10 @@ std::size_t ray_order_window(std::size_t count);
 bool worth_reordering(const RayBatchView& rays, std::size_t begin, std::size_t end,
                       const Aabb& scene);
 
-/// The rays begin..end-1, as offsets from begin, in the order (octant, Morton code of the
-/// origin in a 2^7 grid over the scene box); stable, so that rays of one cell keep their
-/// given order. end - begin must be below 2^32.
+/// The rays begin..end-1, as offsets from begin, in the order (octant, dominant axis of the
+/// direction, Morton code of the origin in a 2^7 grid over the scene box): the packet
+/// kernels' coherent path needs both the octant and the axis shared. Stable, so that rays of
+/// one cell keep their given order. end - begin must be below 2^32.
 void reorder_rays(const RayBatchView& rays, std::size_t begin, std::size_t end,
                   const Aabb& scene, std::vector<std::uint32_t>& order);
 

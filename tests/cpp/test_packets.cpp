@@ -301,8 +301,8 @@ TEST_P(Packets, StatsSayWhetherPacketsAreOn) {
 }
 
 // Only diffuse-like batches are reordered, and the order is a permutation grouping the
-// rays by octant, then by cell, keeping the given order within a cell.
-TEST(RayOrder, ReordersDiffuseBouncesOnlyIntoAStablePermutationByOctantAndCell) {
+// rays by octant, then by dominant axis, then by cell, keeping the given order within a cell.
+TEST(RayOrder, ReordersDiffuseBouncesOnlyIntoAStablePermutationByOctantAxisAndCell) {
   const Scene scene = random_soup(2000, 71);
   Vec3f lo, hi;
   scene.bounds(lo, hi);
@@ -326,11 +326,16 @@ TEST(RayOrder, ReordersDiffuseBouncesOnlyIntoAStablePermutationByOctantAndCell) 
     const Vec3f d = view.direction(1000 + k);
     return int(std::signbit(d.x)) | int(std::signbit(d.y)) << 1 | int(std::signbit(d.z)) << 2;
   };
+  const auto axis = [&](std::uint32_t k) {
+    const Vec3f d = view.direction(1000 + k);
+    return largest_axis({std::abs(d.x), std::abs(d.y), std::abs(d.z)});
+  };
   std::size_t runs = 1;
   for (std::size_t k = 1; k < order.size(); ++k) {
     ASSERT_LE(octant(order[k - 1]), octant(order[k])) << "octants out of order at " << k;
     const Vec3f a = view.origin(1000 + order[k - 1]), b = view.origin(1000 + order[k]);
-    if (octant(order[k - 1]) == octant(order[k]) && a.x == b.x && a.y == b.y) {
+    if (octant(order[k - 1]) == octant(order[k]) && axis(order[k - 1]) == axis(order[k]) &&
+        a.x == b.x && a.y == b.y) {
       EXPECT_LT(order[k - 1], order[k]) << "equal keys out of their given order";
     }
     runs += octant(order[k - 1]) != octant(order[k]);
