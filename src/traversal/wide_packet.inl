@@ -15,6 +15,12 @@
 
 inline constexpr int packet_size = 16;
 inline constexpr int packet_min_active = 4;
+// Nearly parallel rays (camera rays, shadow rays to one light: direction slopes within
+// packet_narrow_slope of each other) keep visiting the same nodes, so even two of them gain
+// from travelling together; wider ones (diffuse bounces sorted into one octant) split up
+// sooner and go on alone below packet_min_active (docs/results/kernel_steps.txt, step 6).
+inline constexpr int packet_min_active_narrow = 2;
+inline constexpr float packet_narrow_slope = 0.1f;
 inline constexpr int packet_min_mixed = 8;  // rays entering the root for a mixed packet
 inline constexpr float packet_mixed_spread = 0.25f;  // origins within this share of the root box
 
@@ -103,6 +109,18 @@ struct alignas(64) PacketRays {
     return true;
   }
 
+  /// True when the directions of `lanes` (coherent ones: one dominant axis) differ in slope
+  /// against that axis by at most `slope` on both other axes.
+  HITSCAN_INLINE bool narrow(unsigned lanes, float slope) const {
+    for (const float* s : {sx, sy}) {
+      float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+      for (unsigned m = lanes; m; m &= m - 1)
+        lo = std::min(lo, s[__builtin_ctz(m)]), hi = std::max(hi, s[__builtin_ctz(m)]);
+      if (!(hi - lo <= slope)) return false;
+    }
+    return true;
+  }
+
   /// True when the rays of `lanes` share their direction signs and dominant axis.
   HITSCAN_INLINE bool coherent(unsigned lanes) const {
     const std::uint32_t first = sign[__builtin_ctz(lanes)];
@@ -180,7 +198,7 @@ struct alignas(64) PacketEntry {
 /// diffuse bounces from neighbouring pixels do.
 template <typename Policy, bool Mixed, int KZ, int N, typename Counters>
 HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lanes, PacketHits& h,
-                                 Counters* counters) {
+                                 Counters* counters, int min_active = packet_min_active) {
   using V = Vec<packet_size>;
   constexpr int KX = (KZ + 1) % 3, KY = (KZ + 2) % 3;
   float* const tmax = p.tmax;
@@ -226,7 +244,7 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lan
     unsigned active =
         stack[top].mask & alive & mask_le(V::load(stack[top].t_near), V::load(tmax) + vslack);
     if (!active) continue;
-    if (__builtin_popcount(active) < packet_min_active) {
+    if (__builtin_popcount(active) < min_active) {
       for (unsigned m = active; m; m &= m - 1) {
         const int l = __builtin_ctz(m);
         trace_lane<Policy>(bvh, p, l, h, counters[l], WideEntry{child, blocks, stack[top].t_near[l]});
@@ -351,10 +369,12 @@ void trace_packets(const BvhN<N>& bvh, const RayBatchView& rays, std::size_t beg
     const unsigned enters = p.enters;
     if (enters) {
       if (__builtin_popcount(enters) >= packet_min_active && p.coherent(enters)) {
+        const int min_active = p.narrow(enters, packet_narrow_slope) ? packet_min_active_narrow
+                                                                     : packet_min_active;
         switch (p.kz[__builtin_ctz(enters)]) {
-          case 0: trace_packet<Policy, false, 0>(bvh, p, enters, h, c); break;
-          case 1: trace_packet<Policy, false, 1>(bvh, p, enters, h, c); break;
-          default: trace_packet<Policy, false, 2>(bvh, p, enters, h, c); break;
+          case 0: trace_packet<Policy, false, 0>(bvh, p, enters, h, c, min_active); break;
+          case 1: trace_packet<Policy, false, 1>(bvh, p, enters, h, c, min_active); break;
+          default: trace_packet<Policy, false, 2>(bvh, p, enters, h, c, min_active); break;
         }
       } else if (__builtin_popcount(enters) >= packet_min_mixed &&
                  p.close_origins(enters, bvh.root_box, packet_mixed_spread)) {
