@@ -77,7 +77,10 @@ struct BuildOptions {
   std::string kernel = "auto";
   /// bvh4, bvh8: trace each group of 16 consecutive rays that share their direction signs
   /// and dominant axis (camera rays in scanline or tile order, shadow rays towards one
-  /// light) as a packet; false traces every ray alone. The hits are the same either way.
+  /// light) as a packet, and windows of up to 32k rays that look like diffuse bounces
+  /// (neighbours starting close together, pointing anywhere) in an order that groups them
+  /// so (answers still in the caller's order; some 1.6 MB of buffers per thread); false
+  /// traces every ray alone, in the given order. The hits are the same either way.
   bool packets = true;
   /// cuda.bvh2: speculative while-while traversal (Aila and Laine 2009: a ray that finds a
   /// leaf goes on down the tree until its whole warp has one, so leaves are tested with more
