@@ -79,7 +79,7 @@ struct BuildOptions {
   /// and dominant axis (camera rays in scanline or tile order, shadow rays towards one
   /// light) as a packet, and windows of up to 32k rays that look like diffuse bounces
   /// (neighbours starting close together, pointing anywhere) in an order that groups them
-  /// so (answers still in the caller's order; some 1.6 MB of buffers per thread); false
+  /// so (answers still in the caller's order; 2-3 MB of buffers kept per thread); false
   /// traces every ray alone, in the given order. The hits are the same either way.
   bool packets = true;
   /// cuda.bvh2: speculative while-while traversal (Aila and Laine 2009: a ray that finds a
