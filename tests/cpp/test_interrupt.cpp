@@ -4,6 +4,7 @@
 // runs only on the calling thread.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <stdexcept>
@@ -62,7 +63,7 @@ Rays many_rays(const Scene& scene, std::size_t copies) {
 TEST(Interrupt, QueryStopsSoonAfterTheFlagOnAnyThreadCount) {
   const Scene scene = random_soup(20000, 3);
   const Accel accel = Accel::build(scene.mesh(), {"bvh8"});
-  const Rays rays = many_rays(scene, slow_build ? 20 : 400);  // 0.4M / 8M rays
+  const Rays rays = many_rays(scene, slow_build ? 60 : 400);  // 1.2M / 8M rays
   for (unsigned threads : {1u, 0u}) {
     SCOPED_TRACE("threads " + std::to_string(threads));
     Interrupt interrupt;
@@ -81,7 +82,7 @@ TEST(Interrupt, QueryStopsSoonAfterTheFlagOnAnyThreadCount) {
 TEST(Interrupt, PollRunsOnTheCallingThreadOnly) {
   const Scene scene = random_soup(20000, 3);
   const Accel accel = Accel::build(scene.mesh(), {"bvh2.binned"});
-  const Rays rays = many_rays(scene, slow_build ? 20 : 200);
+  const Rays rays = many_rays(scene, slow_build ? 60 : 200);
   Interrupt interrupt;
   const std::thread::id caller = std::this_thread::get_id();
   std::atomic<int> polls{0}, elsewhere{0};
@@ -173,10 +174,16 @@ TEST(Interrupt, FirstStatsStopsAndCachesNothing) {
   const double epo = accel.stats().epo;
   EXPECT_GT(epo, 0.0);
   EXPECT_EQ(epo, Accel::build(scene.mesh(), {"bvh2.binned"}).stats().epo);
+  // Stopped a quarter of the way through (timed on a twin, since a finished call caches its
+  // figures), at most 50 ms in: a fast machine computes these stats in well under 50 ms.
+  const Accel twin = Accel::build(scene.mesh(), {"bvh2.binned"});
+  const Clock::time_point start = Clock::now();
+  (void)twin.stats();
+  const auto quarter = std::chrono::milliseconds(
+      std::min<long long>(50, static_cast<long long>(seconds_since(start) * 250.0)));
   const Accel fresh = Accel::build(scene.mesh(), {"bvh2.binned"});
   Interrupt later;
-  const double late = seconds_to_stop(later, std::chrono::milliseconds(50),
-                                      [&] { (void)fresh.stats(&later); });
+  const double late = seconds_to_stop(later, quarter, [&] { (void)fresh.stats(&later); });
   EXPECT_LT(late, 0.5 * time_scale);
 }
 
