@@ -9,7 +9,8 @@
 // once for the whole packet; each child box is tested against all 16 rays at once, and
 // visited with the mask of the rays that enter it (rays whose closest hit lies before a
 // child's entry are dropped when it is popped). When fewer than packet_min_active rays of
-// a packet remain in a subtree, they finish it one at a time with the single-ray kernel.
+// a packet (packet_min_active_narrow for nearly parallel ones) remain in a subtree, they
+// finish it one at a time with the single-ray kernel.
 // Every per-ray operation is that of the scalar tests, so the hits are bitwise those of
 // naive (and of the single-ray kernel).
 

@@ -249,10 +249,12 @@ Rays diffuse_bounces(const Scene& scene, std::size_t count, std::uint64_t seed,
   return rays;
 }
 
-// Large batches of diffuse bounces are traced window by window in another order
-// (traversal/ray_order.hpp) and answered in the caller's: the same hits as naive, on one
-// thread (one window after another) and on all (windows as the pool's chunks), with
-// excluded triangles, and with the counters of each ray at its own index.
+// Batches of diffuse bounces are traced window by window in another order
+// (traversal/ray_order.hpp) and answered in the caller's: the same hits as naive, with
+// excluded triangles, and with the counters of each ray at its own index. On one thread the
+// whole batch is one range, cut into reordered windows; on all threads this batch's chunks
+// (count / 32 rays) are below ray_order_min_rays, so that run checks the plain path on the
+// same rays.
 TEST_P(Packets, ReorderedDiffuseBouncesAnswerInTheCallersOrder) {
   for (Scene scene : {random_soup(2000, 61), closed_sphere(12), with_degenerates(600, 62)}) {
     SCOPED_TRACE(scene.name);
