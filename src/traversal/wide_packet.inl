@@ -37,6 +37,7 @@ HITSCAN_INLINE void count_lanes(Counters* counters, unsigned mask, void (Counter
 /// no branch on the dominant axis). Rays that miss the root box then cost almost nothing.
 struct alignas(64) PacketRays {
   float org[3][packet_size], dir[3][packet_size], inv[3][packet_size];
+  float inv_far[3][packet_size];  // inv * robust_far_scale_folded, for lanes traced alone
   float tmin[packet_size], tmax[packet_size], slack[packet_size], t_root[packet_size];
   float sx[packet_size], sy[packet_size], sz[packet_size];
   std::uint32_t exclude[packet_size];  // RayBatchView::excluded
@@ -82,6 +83,7 @@ struct alignas(64) PacketRays {
       for (int a = 0; a < 3; ++a) {
         const float inv_a = 1.0f / d[a];
         inv[a][l] = inv_a;
+        inv_far[a][l] = inv_a * robust_far_scale_folded;
         const float near = ((neg[a] ? hi[a] : lo[a]) - org[a][l]) * inv_a;
         const float far = ((neg[a] ? lo[a] : hi[a]) - org[a][l]) * inv_a * robust_far_scale;
         t0 = near > t0 ? near : t0;
@@ -170,19 +172,42 @@ struct alignas(64) PacketHits {
 };
 
 /// One lane of p alone, from `from` (the root, whose test p has done, or a packet's subtree),
-/// its query built here from p's lanes and its answer written back to h and p.tmax: packets
-/// whose rays stay together never build one. Out of line, so that the packet loops stay
-/// small.
+/// in the kernel of its dominant axis KZ; its answer is written back to h and p.tmax.
+/// The kernel's per-ray constants are broadcast straight from p's rows, with no ray structs
+/// in between (packets whose rays stay together never build them). Out of line, so that the
+/// packet loops stay small.
+template <typename Policy, int KZ, int N, typename Counters>
+[[gnu::noinline]] void trace_lane_axis(const BvhN<N>& bvh, PacketRays& p, int l, PacketHits& h,
+                                       Counters& c, WideEntry from) {
+  RayQuery q = p.query(l);
+  const WatertightRay wr = p.watertight(l);
+  WideBoxRay<N> br;
+  const std::uint32_t sign = p.sign[l];
+  for (int a = 0; a < 3; ++a) {
+    br.org[a] = Vec<N>::set1(p.org[a][l]);
+    br.inv[a] = Vec<N>::set1(p.inv[a][l]);
+    br.inv_far[a] = Vec<N>::set1(p.inv_far[a][l]);
+    const std::uint32_t lo = std::uint32_t(a * N * sizeof(float)), hi = lo + std::uint32_t(3 * N * sizeof(float));
+    const bool negative = (sign >> a) & 1u;
+    br.near_row[a] = negative ? hi : lo;
+    br.far_row[a] = negative ? lo : hi;
+  }
+  const WideTriangleRay tr{{Vec<4>::set1(p.org[0][l]), Vec<4>::set1(p.org[1][l]), Vec<4>::set1(p.org[2][l])},
+                           Vec<4>::set1(p.sx[l]), Vec<4>::set1(p.sy[l]), Vec<4>::set1(p.sz[l])};
+  trace_wide_from<Policy, KZ>(bvh, wr, br, tr, q, c, from);
+  h.take(l, q, p.tmax);
+}
+
+// The dispatch stays out of line too: inlined, its three calls made the packet loops slower
+// (AVX-512 shadow packets on the bunny lost 6%).
 template <typename Policy, int N, typename Counters>
 [[gnu::noinline]] void trace_lane(const BvhN<N>& bvh, PacketRays& p, int l, PacketHits& h,
                                   Counters& c, WideEntry from) {
-  RayQuery q = p.query(l);
-  const WatertightRay wr = p.watertight(l);
-  with_dominant_axis(wr, [&]<int KZ>() {
-    trace_wide_from<Policy, KZ>(bvh, wr, WideBoxRay<N>::make(p.box_ray(l)),
-                                WideTriangleRay::make(wr), q, c, from);
-  });
-  h.take(l, q, p.tmax);
+  switch (p.kz[l]) {
+    case 0: return trace_lane_axis<Policy, 0>(bvh, p, l, h, c, from);
+    case 1: return trace_lane_axis<Policy, 1>(bvh, p, l, h, c, from);
+    default: return trace_lane_axis<Policy, 2>(bvh, p, l, h, c, from);
+  }
 }
 
 struct alignas(64) PacketEntry {
