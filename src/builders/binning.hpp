@@ -111,22 +111,43 @@ HITSCAN_INLINE Float4 ref_centroid(const PrimRef& r) {
   return v;
 }
 
-/// Adds refs [begin, end) to the 3 * k bins (axis-major).
+/// Adds one ref to the 3 * k bins (axis-major) of `map`.
+HITSCAN_INLINE void bin_ref(const PrimRef& r, const BinMapping3& map, std::uint32_t k, Bin* bins) {
+  const Float4 lo = ref_lo(r), hi = ref_hi(r);
+  const Int4 b = map.bins(ref_centroid(r));
+  Bin& x = bins[b[0]];
+  Bin& y = bins[k + std::uint32_t(b[1])];
+  Bin& z = bins[2 * k + std::uint32_t(b[2])];
+  x.box.lo = min4(x.box.lo, lo), x.box.hi = max4(x.box.hi, hi), ++x.count;
+  y.box.lo = min4(y.box.lo, lo), y.box.hi = max4(y.box.hi, hi), ++y.count;
+  z.box.lo = min4(z.box.lo, lo), z.box.hi = max4(z.box.hi, hi), ++z.count;
+}
+
+/// Refs from which bin_refs alternates between two sets of bins.
+inline constexpr std::size_t two_bin_sets_from = 256;
+
+/// Adds refs [begin, end) to the 3 * k bins (axis-major). Neighbouring refs often fall in the
+/// same bins (a partitioned range is spatially sorted), and each update of a bin waits for
+/// the previous one's store; so large ranges alternate between two sets of bins, merged at
+/// the end (min, max and counts are exact in any order: the same bins either way).
 inline void bin_refs(std::span<const PrimRef> refs, std::size_t begin, std::size_t end,
                      const Aabb& centroids, std::uint32_t k, Bin* bins) {
   const BinMapping3 map(centroids, k);
-  Bin* y_bins = bins + k;
-  Bin* z_bins = bins + 2 * k;
-  for (std::size_t i = begin; i < end; ++i) {
-    const PrimRef& r = refs[i];
-    const Float4 lo = ref_lo(r), hi = ref_hi(r);
-    const Int4 b = map.bins(ref_centroid(r));
-    Bin& x = bins[b[0]];
-    Bin& y = y_bins[b[1]];
-    Bin& z = z_bins[b[2]];
-    x.box.lo = min4(x.box.lo, lo), x.box.hi = max4(x.box.hi, hi), ++x.count;
-    y.box.lo = min4(y.box.lo, lo), y.box.hi = max4(y.box.hi, hi), ++y.count;
-    z.box.lo = min4(z.box.lo, lo), z.box.hi = max4(z.box.hi, hi), ++z.count;
+  if (end - begin < two_bin_sets_from) {
+    for (std::size_t i = begin; i < end; ++i) bin_ref(refs[i], map, k, bins);
+    return;
+  }
+  thread_local std::vector<Bin> second;
+  second.assign(3 * std::size_t(k), Bin{});
+  std::size_t i = begin;
+  for (; i + 1 < end; i += 2) {
+    bin_ref(refs[i], map, k, bins);
+    bin_ref(refs[i + 1], map, k, second.data());
+  }
+  if (i < end) bin_ref(refs[i], map, k, bins);
+  for (std::size_t b = 0; b < 3 * std::size_t(k); ++b) {
+    bins[b].box.extend(second[b].box);
+    bins[b].count += second[b].count;
   }
 }
 
