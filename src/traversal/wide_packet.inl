@@ -222,9 +222,9 @@ struct alignas(64) PacketEntry {
 /// per lane with a blend and test leaves ray by ray with the single-ray block test: they still
 /// share the fetch and the test of every node among rays that start close together, as
 /// diffuse bounces from neighbouring pixels do.
-template <typename Policy, bool Mixed, int KZ, int N, typename Counters>
+template <typename Policy, bool Mixed, int KZ, bool Spread, int N, typename Counters>
 HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lanes, PacketHits& h,
-                                 Counters* counters, int min_active = packet_min_active) {
+                                 Counters* counters, int min_active) {
   using V = Vec<packet_size>;
   constexpr int KX = (KZ + 1) % 3, KY = (KZ + 2) % 3;
   float* const tmax = p.tmax;
@@ -258,7 +258,7 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lan
     return mask_le(t0, t1) & mask;
   };
 
-  PacketEntry stack[wide_max_depth * (N - 1) + 1];
+  PacketEntry stack[wide_max_depth * (N - 1) + 1 + N];  // + N: a Spread node writes all N
   std::memcpy(stack[0].t_near, p.t_root, sizeof(p.t_root));  // the root test was done by load()
   stack[0].child = 0, stack[0].blocks = 0, stack[0].mask = lanes;
   std::size_t top = 1;
@@ -286,6 +286,37 @@ HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lan
       const std::size_t base = top;
       const int first = __builtin_ctz(active);  // children are ordered by its entry distance
       float key[N];
+      if constexpr (Spread) {
+        // Packets of spread directions write every child's entry at the top of the stack and
+        // keep it when some ray enters it: no branch per child on its mask, which the
+        // predictor cannot learn for them (unused slots have empty boxes, which no ray
+        // enters). Narrow packets keep the branches, which they predict well, and skip the
+        // stores (this form cost them 6-15%: docs/results/kernel_steps.txt, step 8).
+        for (int k = 0; k < N; ++k) {
+          if constexpr (std::is_same_v<Counters, RayCounters>)
+            if (node.used(k)) count_lanes(counters, active, &Counters::box);
+          const float lo[3] = {node.lo[0][k], node.lo[1][k], node.lo[2][k]};
+          const float hi[3] = {node.hi[0][k], node.hi[1][k], node.hi[2][k]};
+          V t_near;
+          const unsigned mask = intersect_planes(lo, hi, active, t_near);
+          PacketEntry& slot = stack[top];
+          t_near.store(slot.t_near);
+          slot.child = node.child[k], slot.blocks = node.blocks[k], slot.mask = mask;
+          if constexpr (!Policy::stop_at_first_hit) {
+            // The sort key, as below; lane 15 for a child no ray enters (dropped).
+            const int lane = (mask >> first) & 1u ? first : __builtin_ctz(mask | 0x8000u);
+            key[top - base] = slot.t_near[lane];
+          }
+          top += mask != 0;
+        }
+        if constexpr (!Policy::stop_at_first_hit)  // insertion by decreasing key, as below
+          for (std::size_t i = base + 1; i < top; ++i)
+            for (std::size_t j = i; j > base && key[j - 1 - base] < key[j - base]; --j) {
+              std::swap(stack[j], stack[j - 1]);
+              std::swap(key[j - base], key[j - 1 - base]);
+            }
+        continue;
+      }
       for (int k = 0; k < N; ++k) {
         if (!node.used(k)) continue;
         count_lanes(counters, active, &Counters::box);
@@ -395,16 +426,19 @@ void trace_packets(const BvhN<N>& bvh, const RayBatchView& rays, std::size_t beg
     const unsigned enters = p.enters;
     if (enters) {
       if (__builtin_popcount(enters) >= packet_min_active && p.coherent(enters)) {
-        const int min_active = p.narrow(enters, packet_narrow_slope) ? packet_min_active_narrow
-                                                                     : packet_min_active;
-        switch (p.kz[__builtin_ctz(enters)]) {
-          case 0: trace_packet<Policy, false, 0>(bvh, p, enters, h, c, min_active); break;
-          case 1: trace_packet<Policy, false, 1>(bvh, p, enters, h, c, min_active); break;
-          default: trace_packet<Policy, false, 2>(bvh, p, enters, h, c, min_active); break;
-        }
+        const auto coherent = [&]<bool Spread>() {
+          constexpr int min_active = Spread ? packet_min_active : packet_min_active_narrow;
+          switch (p.kz[__builtin_ctz(enters)]) {
+            case 0: return trace_packet<Policy, false, 0, Spread>(bvh, p, enters, h, c, min_active);
+            case 1: return trace_packet<Policy, false, 1, Spread>(bvh, p, enters, h, c, min_active);
+            default: return trace_packet<Policy, false, 2, Spread>(bvh, p, enters, h, c, min_active);
+          }
+        };
+        if (p.narrow(enters, packet_narrow_slope)) coherent.template operator()<false>();
+        else coherent.template operator()<true>();
       } else if (__builtin_popcount(enters) >= packet_min_mixed &&
                  p.close_origins(enters, bvh.root_box, packet_mixed_spread)) {
-        trace_packet<Policy, true, 0>(bvh, p, enters, h, c);
+        trace_packet<Policy, true, 0, true>(bvh, p, enters, h, c, packet_min_active);
       } else {
         for (unsigned m = enters; m; m &= m - 1) {
           const int l = __builtin_ctz(m);
