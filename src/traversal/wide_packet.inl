@@ -221,7 +221,9 @@ struct alignas(64) PacketEntry {
 /// against all rays at once. Mixed packets (any octants and axes, KZ unused) choose the planes
 /// per lane with a blend and test leaves ray by ray with the single-ray block test: they still
 /// share the fetch and the test of every node among rays that start close together, as
-/// diffuse bounces from neighbouring pixels do.
+/// diffuse bounces from neighbouring pixels do. Spread: the directions are not within
+/// packet_narrow_slope (always so for mixed packets), which changes how children are pushed.
+/// Below min_active active rays, the rest of a subtree is traced lane by lane.
 template <typename Policy, bool Mixed, int KZ, bool Spread, int N, typename Counters>
 HITSCAN_INLINE void trace_packet(const BvhN<N>& bvh, PacketRays& p, unsigned lanes, PacketHits& h,
                                  Counters* counters, int min_active) {
