@@ -70,7 +70,11 @@ void reorder_rays(const RayBatchView& rays, std::size_t begin, std::size_t end,
       morton |= cell_spread[std::uint32_t(c)] << a;
     }
     const float* d = rays.directions + 3 * (begin + k);
-    const auto axis = std::uint32_t(largest_axis({std::abs(d[0]), std::abs(d[1]), std::abs(d[2])}));
+    // largest_axis's choice without its branches, which random directions mispredict (perf
+    // put the largest share of this loop on them): 0, else 1 or 2.
+    const float ax = std::abs(d[0]), ay = std::abs(d[1]), az = std::abs(d[2]);
+    const std::uint32_t not_x = std::uint32_t(!(ax >= ay)) | std::uint32_t(!(ax >= az));
+    const std::uint32_t axis = not_x * (2u - std::uint32_t(ay >= az));
     const std::uint32_t key = (octant(d) * 3u + axis) << (3 * cell_bits) | morton;
     keys[k] = key;
     ++low[key & digit_mask], ++high[key >> digit_bits];
