@@ -17,10 +17,11 @@
 inline constexpr int packet_size = 16;
 inline constexpr int packet_min_active = 4;
 // Nearly parallel rays (camera rays, shadow rays to one light: direction slopes within
-// packet_narrow_slope of each other) keep visiting the same nodes, so even two of them gain
-// from travelling together; wider ones (diffuse bounces sorted into one octant) split up
-// sooner and go on alone below packet_min_active (docs/results/kernel_steps.txt, step 6).
-inline constexpr int packet_min_active_narrow = 2;
+// packet_narrow_slope of each other) keep visiting the same nodes, so they stay a packet to
+// the last ray (cheaper than setting up the last one alone); wider ones (diffuse bounces
+// sorted into one octant) split up sooner and go on alone below packet_min_active
+// (docs/results/kernel_steps.txt, steps 6 and 10).
+inline constexpr int packet_min_active_narrow = 1;
 inline constexpr float packet_narrow_slope = 0.1f;
 inline constexpr int packet_min_mixed = 8;  // rays entering the root for a mixed packet
 inline constexpr float packet_mixed_spread = 0.25f;  // origins within this share of the root box
