@@ -227,10 +227,16 @@ inline std::size_t partition_object_split(std::span<PrimRef> refs, std::size_t b
                                           Aabb& left_centroids, Aabb& right_box,
                                           Aabb& right_centroids) {
   const BinMapping map(centroids, split.axis, k);
+  // map.bin(c) < plane without the clamps: for 1 <= plane <= last, truncating a positive x
+  // stays below the integer plane exactly when x does, x <= 0 and NaN (bin 0) go left, and
+  // x >= last (bin last) goes right, so the sides are those of the bins.
+  HITSCAN_ASSERT(split.plane >= 1 && split.plane <= map.last);
+  const float plane = static_cast<float>(split.plane);
   // One instance per axis, so the centroid coordinate is read without a select.
   auto side = [&]<int A>() {
     return partition_refs(
-        refs, begin, end, [&](const PrimRef& r) { return map.bin(r.centroid[A]) < split.plane; },
+        refs, begin, end,
+        [&](const PrimRef& r) { return !((r.centroid[A] - map.lo) * map.scale >= plane); },
         left_box, left_centroids, right_box, right_centroids);
   };
   return split.axis == 0   ? side.template operator()<0>()
