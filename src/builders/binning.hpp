@@ -30,7 +30,8 @@ struct ObjectSplit {
   float cost = std::numeric_limits<float>::infinity();  // SAH weight during the sweep
 };
 
-// The bin of a centroid along one axis; the same arithmetic for binning and partitioning.
+// The bins of one axis: a centroid coordinate c falls in bin clamp((c - lo) * scale, 0, last),
+// truncated (NaN, from 0 * inf on a denormal extent, in bin 0).
 struct BinMapping {
   float lo, scale;
   std::uint32_t last;
@@ -38,12 +39,6 @@ struct BinMapping {
       : lo(centroids.lo[axis]), last(bins - 1) {
     const float extent = centroids.hi[axis] - centroids.lo[axis];
     scale = extent > 0.0f ? static_cast<float>(bins) / extent : 0.0f;  // flat axis: one bin
-  }
-  /// The bin of a centroid coordinate along the mapping's axis.
-  HITSCAN_INLINE std::uint32_t bin(float c) const {
-    const float x = (c - lo) * scale;
-    if (!(x > 0.0f)) return 0;  // also NaN (0 * inf on a denormal extent)
-    return x >= static_cast<float>(last) ? last : static_cast<std::uint32_t>(x);
   }
 };
 
@@ -84,23 +79,27 @@ inline void ref_bounds(std::span<const PrimRef> refs, std::size_t begin, std::si
 
 using Int4 = std::int32_t __attribute__((vector_size(16)));
 
-/// The three mappings of a node in lanes 0-2: the bin of every axis in one pass of 4-wide
-/// arithmetic, the same operations as BinMapping::bin lane by lane (sub, mul, clamp that
-/// sends NaN to 0, truncate), so binning and partitioning always agree.
+/// The three mappings of a node in lanes 0-2, all axes in one pass of 4-wide arithmetic
+/// (sub, mul, clamp, truncate: BinMapping's formula, lane by lane).
 struct BinMapping3 {
   Float4 lo, scale, last;
+  Int4 first;  // lane a: a * k, where axis a's bins start in the axis-major array
   BinMapping3(const Aabb& centroids, std::uint32_t bins) {
     const BinMapping m[3] = {{centroids, 0, bins}, {centroids, 1, bins}, {centroids, 2, bins}};
     lo = Float4{m[0].lo, m[1].lo, m[2].lo, 0.0f};
     scale = Float4{m[0].scale, m[1].scale, m[2].scale, 0.0f};
     const float l = static_cast<float>(bins - 1);
     last = Float4{l, l, l, l};
+    const auto k = static_cast<std::int32_t>(bins);
+    first = Int4{0, k, 2 * k, 0};
   }
-  HITSCAN_INLINE Int4 bins(Float4 c) const {
-    Float4 x = (c - lo) * scale;
-    x = x > Float4{} ? x : Float4{};  // NaN fails the comparison too
-    x = x >= last ? last : x;
-    return __builtin_convertvector(x, Int4);
+  /// Byte offsets of the centroid's bin on each axis into the axis-major array of Bins.
+  HITSCAN_INLINE Int4 offsets(Float4 c) const {
+    // max first, as max4(NaN, 0) is 0: NaN lands in bin 0.
+    const Float4 x = min4(max4((c - lo) * scale, Float4{}), last);
+    const Int4 i = __builtin_convertvector(x, Int4) + first;
+    static_assert(sizeof(Bin) == 48);
+    return (i << 5) + (i << 4);
   }
 };
 
@@ -111,16 +110,18 @@ HITSCAN_INLINE Float4 ref_centroid(const PrimRef& r) {
   return v;
 }
 
+HITSCAN_INLINE void add_to_bin(Bin* bins, std::uint32_t offset, Float4 lo, Float4 hi) {
+  Bin& b = *reinterpret_cast<Bin*>(reinterpret_cast<char*>(bins) + offset);
+  b.box.lo = min4(b.box.lo, lo), b.box.hi = max4(b.box.hi, hi), ++b.count;
+}
+
 /// Adds one ref to the 3 * k bins (axis-major) of `map`.
-HITSCAN_INLINE void bin_ref(const PrimRef& r, const BinMapping3& map, std::uint32_t k, Bin* bins) {
+HITSCAN_INLINE void bin_ref(const PrimRef& r, const BinMapping3& map, Bin* bins) {
   const Float4 lo = ref_lo(r), hi = ref_hi(r);
-  const Int4 b = map.bins(ref_centroid(r));
-  Bin& x = bins[b[0]];
-  Bin& y = bins[k + std::uint32_t(b[1])];
-  Bin& z = bins[2 * k + std::uint32_t(b[2])];
-  x.box.lo = min4(x.box.lo, lo), x.box.hi = max4(x.box.hi, hi), ++x.count;
-  y.box.lo = min4(y.box.lo, lo), y.box.hi = max4(y.box.hi, hi), ++y.count;
-  z.box.lo = min4(z.box.lo, lo), z.box.hi = max4(z.box.hi, hi), ++z.count;
+  const Int4 o = map.offsets(ref_centroid(r));
+  add_to_bin(bins, std::uint32_t(o[0]), lo, hi);
+  add_to_bin(bins, std::uint32_t(o[1]), lo, hi);
+  add_to_bin(bins, std::uint32_t(o[2]), lo, hi);
 }
 
 /// Refs from which bin_refs alternates between two sets of bins.
@@ -134,17 +135,17 @@ inline void bin_refs(std::span<const PrimRef> refs, std::size_t begin, std::size
                      const Aabb& centroids, std::uint32_t k, Bin* bins) {
   const BinMapping3 map(centroids, k);
   if (end - begin < two_bin_sets_from) {
-    for (std::size_t i = begin; i < end; ++i) bin_ref(refs[i], map, k, bins);
+    for (std::size_t i = begin; i < end; ++i) bin_ref(refs[i], map, bins);
     return;
   }
   thread_local std::vector<Bin> second;
   second.assign(3 * std::size_t(k), Bin{});
   std::size_t i = begin;
   for (; i + 1 < end; i += 2) {
-    bin_ref(refs[i], map, k, bins);
-    bin_ref(refs[i + 1], map, k, second.data());
+    bin_ref(refs[i], map, bins);
+    bin_ref(refs[i + 1], map, second.data());
   }
-  if (i < end) bin_ref(refs[i], map, k, bins);
+  if (i < end) bin_ref(refs[i], map, bins);
   for (std::size_t b = 0; b < 3 * std::size_t(k); ++b) {
     bins[b].box.extend(second[b].box);
     bins[b].count += second[b].count;
