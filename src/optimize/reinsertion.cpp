@@ -184,9 +184,9 @@ class Optimizer {
 
  private:
   struct Entry {
-    double induced;
-    std::uint32_t node;
-    std::uint32_t depth;
+    double induced;       // growth of the ancestors that node's children inherit
+    std::uint32_t node;   // an inner node whose children are to be evaluated
+    std::uint32_t depth;  // of those children
   };
   struct Later {
     bool operator()(const Entry& a, const Entry& b) const {
@@ -233,6 +233,8 @@ class Optimizer {
   // area: A(Y u x) for the new node plus the growth of Y's ancestors. The growth only adds
   // up going down, so a node whose inherited growth plus A(x) already reaches the best cost
   // cannot lead anywhere better. Positions that would pass the depth limit are skipped.
+  // The queue holds inner nodes whose two children are still to be evaluated (the children
+  // inherit the same growth): one entry per pair, half the queue operations of one per node.
   std::uint32_t find_sibling(std::uint32_t x) {
     const std::vector<Node>& nodes = tree_.nodes;
     const Aabb box = nodes[x].box;
@@ -242,27 +244,32 @@ class Optimizer {
     std::uint32_t best_node = none;
     double best_any = infinity;  // ignoring the depth limit: only when nothing fits it
     std::uint32_t best_any_node = none;
+    // Evaluates y, at `depth`, as x's sibling; returns the growth y's children inherit.
+    const auto visit = [&](std::uint32_t y, double induced, std::uint32_t depth) {
+      const Node& n = nodes[y];
+      const double total = induced + merge(n.box, box).precise_half_area();
+      if (total < best && depth + std::max(height, n.height) <= depth_limit_) {
+        best = total;
+        best_node = y;
+      }
+      if (total < best_any) {
+        best_any = total;
+        best_any_node = y;
+      }
+      return total - n.area;
+    };
     queue_.clear();
-    queue_.push({0.0, tree_.root, 1});
+    const double root_induced = visit(tree_.root, 0.0, 1);
+    if (!nodes[tree_.root].leaf() && root_induced + area < best)
+      queue_.push({root_induced, tree_.root, 2});
     while (!queue_.empty()) {
       const Entry e = queue_.top();
       queue_.pop();
       if (e.induced + area >= best) break;
-      const Node& y = nodes[e.node];
-      const double total = e.induced + merge(y.box, box).precise_half_area();
-      if (total < best && e.depth + std::max(height, y.height) <= depth_limit_) {
-        best = total;
-        best_node = e.node;
+      for (const std::uint32_t c : nodes[e.node].child) {
+        const double induced = visit(c, e.induced, e.depth);
+        if (!nodes[c].leaf() && induced + area < best) queue_.push({induced, c, e.depth + 1});
       }
-      if (total < best_any) {
-        best_any = total;
-        best_any_node = e.node;
-      }
-      if (y.leaf()) continue;
-      const double induced = total - y.area;
-      if (induced + area >= best) continue;
-      queue_.push({induced, y.child[0], e.depth + 1});
-      queue_.push({induced, y.child[1], e.depth + 1});
     }
     return best_node != none ? best_node : best_any_node;
   }
