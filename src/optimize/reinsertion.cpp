@@ -4,7 +4,6 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
-#include <queue>
 #include <utility>
 #include <vector>
 
@@ -21,6 +20,15 @@ HITSCAN_INLINE Aabb merge(const Aabb& a, const Aabb& b) {
   Aabb r = a;
   r.extend(b);
   return r;
+}
+
+// merge(a, b).precise_half_area() for boxes that hold something (every node's does): the
+// emptiness test skipped, the search's innermost arithmetic.
+HITSCAN_INLINE double merged_half_area(const Aabb& a, const Aabb& b) {
+  const double x = double(std::max(a.hi.x, b.hi.x)) - std::min(a.lo.x, b.lo.x);
+  const double y = double(std::max(a.hi.y, b.hi.y)) - std::min(a.lo.y, b.lo.y);
+  const double z = double(std::max(a.hi.z, b.hi.z)) - std::min(a.lo.z, b.lo.z);
+  return x * y + y * z + z * x;
 }
 
 // The working form: explicit children and parent links, so that subtrees can be cut and
@@ -128,18 +136,22 @@ class Optimizer {
   template <typename OutOfTime>
   double batch(float fraction, ThreadPool& pool, unsigned threads, OutOfTime&& out_of_time) {
     std::vector<Node>& nodes = tree_.nodes;
-    measure_.resize(nodes.size());
-    pool.parallel_for(nodes.size(), 4096, threads, [&](std::size_t begin, std::size_t end) {
-      for (std::size_t i = begin; i < end; ++i) {
-        const Node& n = nodes[i];
-        if (n.leaf() || n.parent == none) {
-          measure_[i] = -1;  // not a candidate
+    // Moves keep inner nodes inner: the list of them, made once, is all a batch ranks.
+    if (inner_.empty())
+      for (std::size_t i = 0; i < nodes.size(); ++i)
+        if (!nodes[i].leaf()) inner_.push_back(static_cast<std::uint32_t>(i));
+    measure_.resize(inner_.size());
+    pool.parallel_for(inner_.size(), 4096, threads, [&](std::size_t begin, std::size_t end) {
+      for (std::size_t j = begin; j < end; ++j) {
+        const Node& n = nodes[inner_[j]];
+        if (n.parent == none) {
+          measure_[j] = -1;  // the root: not a candidate
           continue;
         }
         const double al = nodes[n.child[0]].area, ar = nodes[n.child[1]].area;
         // A(N) * M_sum * M_min = A(N)^3 / (0.5 (A(L) + A(R)) * min(A(L), A(R))).
         const double denom = 0.5 * (al + ar) * std::min(al, ar);
-        measure_[i] = n.area <= 0 ? 0.0 : denom > 0 ? n.area * n.area * n.area / denom : infinity;
+        measure_[j] = n.area <= 0 ? 0.0 : denom > 0 ? n.area * n.area * n.area / denom : infinity;
       }
     });
     // Inner nodes but the root are the candidates; callers ensure there are some.
@@ -154,9 +166,9 @@ class Optimizer {
     taken_.resize(nodes.size(), 0);
     for (int attempt = 0; attempt < 2; ++attempt) {
       candidates_.clear();
-      for (std::size_t i = 0; i < nodes.size(); ++i)
-        if (measure_[i] >= 0 && taken_[i] != round_)
-          candidates_.push_back({measure_[i], static_cast<std::uint32_t>(i)});
+      for (std::size_t j = 0; j < inner_.size(); ++j)
+        if (measure_[j] >= 0 && taken_[inner_[j]] != round_)
+          candidates_.push_back({measure_[j], inner_[j]});
       if (candidates_.size() >= k) break;
       ++round_;
     }
@@ -188,16 +200,6 @@ class Optimizer {
     std::uint32_t node;   // an inner node whose children are to be evaluated
     std::uint32_t depth;  // of those children
   };
-  struct Later {
-    bool operator()(const Entry& a, const Entry& b) const {
-      return a.induced != b.induced ? a.induced > b.induced : a.node > b.node;
-    }
-  };
-  // A priority queue whose storage survives between searches.
-  struct Queue : std::priority_queue<Entry, std::vector<Entry>, Later> {
-    void clear() { c.clear(); }
-  };
-
   void set_axis(std::uint32_t i) {
     Node& n = tree_.nodes[i];
     const Vec3f a = tree_.nodes[n.child[0]].box.centroid(), b = tree_.nodes[n.child[1]].box.centroid();
@@ -233,8 +235,8 @@ class Optimizer {
   // area: A(Y u x) for the new node plus the growth of Y's ancestors. The growth only adds
   // up going down, so a node whose inherited growth plus A(x) already reaches the best cost
   // cannot lead anywhere better. Positions that would pass the depth limit are skipped.
-  // The queue holds inner nodes whose two children are still to be evaluated (the children
-  // inherit the same growth): one entry per pair, half the queue operations of one per node.
+  // The stack holds inner nodes whose two children are still to be evaluated (the children
+  // inherit the same growth).
   std::uint32_t find_sibling(std::uint32_t x) {
     const std::vector<Node>& nodes = tree_.nodes;
     const Aabb box = nodes[x].box;
@@ -247,7 +249,7 @@ class Optimizer {
     // Evaluates y, at `depth`, as x's sibling; returns the growth y's children inherit.
     const auto visit = [&](std::uint32_t y, double induced, std::uint32_t depth) {
       const Node& n = nodes[y];
-      const double total = induced + merge(n.box, box).precise_half_area();
+      const double total = induced + merged_half_area(n.box, box);
       if (total < best && depth + std::max(height, n.height) <= depth_limit_) {
         best = total;
         best_node = y;
@@ -258,18 +260,25 @@ class Optimizer {
       }
       return total - n.area;
     };
-    queue_.clear();
+    // Depth first, the child of least growth first: its greedy descent finds a good bound
+    // at once, which prunes most of the rest. The bound test is repeated at pop time, as
+    // the bound may have dropped since the push.
+    stack_.clear();
     const double root_induced = visit(tree_.root, 0.0, 1);
     if (!nodes[tree_.root].leaf() && root_induced + area < best)
-      queue_.push({root_induced, tree_.root, 2});
-    while (!queue_.empty()) {
-      const Entry e = queue_.top();
-      queue_.pop();
-      if (e.induced + area >= best) break;
-      for (const std::uint32_t c : nodes[e.node].child) {
-        const double induced = visit(c, e.induced, e.depth);
-        if (!nodes[c].leaf() && induced + area < best) queue_.push({induced, c, e.depth + 1});
-      }
+      stack_.push_back({root_induced, tree_.root, 2});
+    while (!stack_.empty()) {
+      const Entry e = stack_.back();
+      stack_.pop_back();
+      if (e.induced + area >= best) continue;
+      const std::uint32_t c0 = nodes[e.node].child[0], c1 = nodes[e.node].child[1];
+      const double i0 = visit(c0, e.induced, e.depth), i1 = visit(c1, e.induced, e.depth);
+      const Entry near = {i0, c0, e.depth + 1}, far = {i1, c1, e.depth + 1};
+      const bool swap = i1 < i0;
+      const Entry& first = swap ? far : near;
+      const Entry& second = swap ? near : far;
+      if (!nodes[second.node].leaf() && second.induced + area < best) stack_.push_back(second);
+      if (!nodes[first.node].leaf() && first.induced + area < best) stack_.push_back(first);
     }
     return best_node != none ? best_node : best_any_node;
   }
@@ -367,8 +376,9 @@ class Optimizer {
   Tree tree_;
   SahCosts costs_;
   std::size_t depth_limit_;
-  Queue queue_;
-  std::vector<double> measure_;
+  std::vector<Entry> stack_;
+  std::vector<std::uint32_t> inner_;  // the inner nodes, in index order
+  std::vector<double> measure_;       // of inner_[j], this batch
   struct Candidate {
     double measure;
     std::uint32_t node;
