@@ -59,6 +59,17 @@ HITSCAN_INLINE void extend(Box4& b, const PrimRef& r) {
   b.lo = min4(b.lo, ref_lo(r)), b.hi = max4(b.hi, ref_hi(r));
 }
 
+// A ref's centroid in lanes 0-2 (lane 3 is its id's bits, which Box4 and the mappings ignore).
+HITSCAN_INLINE Float4 ref_centroid(const PrimRef& r) {
+  Float4 v;
+  std::memcpy(&v, reinterpret_cast<const char*>(&r) + offsetof(PrimRef, centroid), sizeof v);
+  return v;
+}
+HITSCAN_INLINE void extend_centroid(Box4& b, const PrimRef& r) {
+  const Float4 c = ref_centroid(r);
+  b.lo = min4(b.lo, c), b.hi = max4(b.hi, c);
+}
+
 /// Half the surface area of a box known to hold something (a used bin, a run of refs): the
 /// arithmetic of Aabb::half_area without its emptiness test and the copy into an Aabb.
 HITSCAN_INLINE float filled_half_area(const Box4& b) {
@@ -72,7 +83,7 @@ inline void ref_bounds(std::span<const PrimRef> refs, std::size_t begin, std::si
   Box4 box, centroids;
   for (std::size_t i = begin; i < end; ++i) {
     extend(box, refs[i]);
-    centroids.extend(refs[i].centroid);
+    extend_centroid(centroids, refs[i]);
   }
   box_out = box.aabb(), centroids_out = centroids.aabb();
 }
@@ -103,12 +114,6 @@ struct BinMapping3 {
   }
 };
 
-// A ref's centroid in lanes 0-2 (lane 3 is its id's bits, which the mapping ignores).
-HITSCAN_INLINE Float4 ref_centroid(const PrimRef& r) {
-  Float4 v;
-  std::memcpy(&v, reinterpret_cast<const char*>(&r) + offsetof(PrimRef, centroid), sizeof v);
-  return v;
-}
 
 HITSCAN_INLINE void add_to_bin(Bin* bins, std::uint32_t offset, Float4 lo, Float4 hi) {
   Bin& b = *reinterpret_cast<Bin*>(reinterpret_cast<char*>(bins) + offset);
@@ -205,13 +210,13 @@ std::size_t partition_refs(std::span<PrimRef> refs, std::size_t begin, std::size
   for (;;) {
     while (i < j && is_left(refs[i])) {
       extend(left_box, refs[i]);
-      left_centroids.extend(refs[i].centroid);
+      extend_centroid(left_centroids, refs[i]);
       ++i;
     }
     while (i < j && !is_left(refs[j - 1])) {
       --j;
       extend(right_box, refs[j]);
-      right_centroids.extend(refs[j].centroid);
+      extend_centroid(right_centroids, refs[j]);
     }
     if (i >= j) break;
     std::swap(refs[i], refs[j - 1]);
