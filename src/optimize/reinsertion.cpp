@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <utility>
 #include <vector>
@@ -20,6 +21,11 @@ HITSCAN_INLINE Aabb merge(const Aabb& a, const Aabb& b) {
   Aabb r = a;
   r.extend(b);
   return r;
+}
+
+HITSCAN_INLINE bool same_box(const Aabb& a, const Aabb& b) {
+  return a.lo.x == b.lo.x && a.lo.y == b.lo.y && a.lo.z == b.lo.z && a.hi.x == b.hi.x &&
+         a.hi.y == b.hi.y && a.hi.z == b.hi.z;
 }
 
 // merge(a, b).precise_half_area() for boxes that hold something (every node's does): the
@@ -109,6 +115,22 @@ Bvh2 to_bvh2(const Tree& t, const Bvh2& input) {
     out.nodes.push_back(o);
   }
   return out;
+}
+
+// Every inner node's box, area and height are exactly those of its children: what the
+// early stops of Optimizer::refit rely on, checked in debug builds.
+[[maybe_unused]] bool boxes_fit(const Tree& t) {
+  for (const Node& n : t.nodes) {
+    if (n.leaf() || (n.parent == none && &n != &t.nodes[t.root])) continue;
+    const Node &a = t.nodes[n.child[0]], &b = t.nodes[n.child[1]];
+    const Aabb box = merge(a.box, b.box);
+    const double area = box.precise_half_area();
+    // Bitwise, so that boxes of NaN coordinates compare too.
+    if (std::memcmp(&box, &n.box, sizeof box) != 0 || std::memcmp(&area, &n.area, sizeof area) != 0 ||
+        n.height != 1 + std::max(a.height, b.height))
+      return false;
+  }
+  return true;
 }
 
 class Optimizer {
@@ -208,18 +230,33 @@ class Optimizer {
         largest_axis({std::fabs(d.x), std::fabs(d.y), std::fabs(d.z)}));
   }
 
-  // Boxes, areas and heights from i up to the root; returns the change of their areas' sum.
+  // Box, area and height of inner node i from its children.
+  void fit(std::uint32_t i) {
+    Node& n = tree_.nodes[i];
+    const Node &a = tree_.nodes[n.child[0]], &b = tree_.nodes[n.child[1]];
+    n.box = merge(a.box, b.box);
+    n.area = n.box.precise_half_area();
+    n.height = 1 + std::max(a.height, b.height);
+  }
+
+  // Boxes, areas and heights from i up to the root, for an i whose children changed below
+  // a tree that agrees with i's stored box and height; returns the change of the areas'
+  // sum. Where a node's box and height come out as stored, its ancestors see no change: the
+  // walk stops there (most moves change only a few levels).
   double refit(std::uint32_t i) {
     std::vector<Node>& nodes = tree_.nodes;
     double delta = 0;
     while (i != none) {
       Node& n = nodes[i];
       const Node &a = nodes[n.child[0]], &b = nodes[n.child[1]];
-      n.box = merge(a.box, b.box);
+      const Aabb box = merge(a.box, b.box);
+      const std::uint32_t height = 1 + std::max(a.height, b.height);
+      if (height == n.height && same_box(box, n.box)) break;
+      n.box = box;
       const double area = n.box.precise_half_area();
       delta += area - n.area;
       n.area = area;
-      n.height = 1 + std::max(a.height, b.height);
+      n.height = height;
       i = n.parent;
     }
     return delta;
@@ -369,7 +406,10 @@ class Optimizer {
     nodes[sibling].parent = p;
     if (g == none) tree_.root = p;
     else replace_child(g, sibling, p);
-    refit(n);
+    // n and p hold the boxes of their trial places, which the tree above them never saw:
+    // both are recomputed outright, the walk's early stop applies from g up.
+    fit(n), fit(p);
+    if (g != none) refit(g);
     return 0.0;
   }
 
@@ -441,6 +481,7 @@ Bvh2 optimize_reinsertion(const Bvh2& bvh, const ReinsertionConfig& config, Thre
     if (poor_batches == patience) break;
   }
   HITSCAN_ASSERT(opt.depth() <= limit);
+  HITSCAN_ASSERT(boxes_fit(opt.tree()));
   interrupt.finish();
   // The margin keeps a gain lost in summation order (the metric sums in another order) from
   // ever reporting a worse tree as better.
