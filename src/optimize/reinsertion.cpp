@@ -186,11 +186,19 @@ class Optimizer {
     if (wanted >= double(movable)) k = movable;
     else if (wanted > double(k)) k = static_cast<std::size_t>(wanted);
     taken_.resize(nodes.size(), 0);
-    for (int attempt = 0; attempt < 2; ++attempt) {
+    // The k worst need not be selected from all the nodes: measures change little from one
+    // batch to the next, so the ones at least half the last batch's k-th measure nearly
+    // always include k, and then they include the k worst (anything above the k-th is
+    // above the floor). Otherwise all are taken. The selection is the same either way.
+    const auto collect = [&](double floor) {
       candidates_.clear();
       for (std::size_t j = 0; j < inner_.size(); ++j)
-        if (measure_[j] >= 0 && taken_[inner_[j]] != round_)
+        if (measure_[j] >= floor && taken_[inner_[j]] != round_)
           candidates_.push_back({measure_[j], inner_[j]});
+    };
+    for (int attempt = 0; attempt < 2; ++attempt) {
+      collect(floor_);
+      if (candidates_.size() < k && floor_ > 0) collect(0.0);
       if (candidates_.size() >= k) break;
       ++round_;
     }
@@ -204,6 +212,7 @@ class Optimizer {
     std::nth_element(candidates_.begin(), candidates_.begin() + std::ptrdiff_t(k - 1),
                      candidates_.end(), worse_first);
     std::sort(candidates_.begin(), candidates_.begin() + std::ptrdiff_t(k), worse_first);
+    floor_ = 0.5 * candidates_[k - 1].measure;
     double delta = 0;
     for (std::size_t j = 0; j < k; ++j) {
       if ((j & 63) == 63 && out_of_time()) break;
@@ -418,7 +427,8 @@ class Optimizer {
   std::size_t depth_limit_;
   std::vector<Entry> stack_;
   std::vector<std::uint32_t> inner_;  // the inner nodes, in index order
-  std::vector<double> measure_;       // of inner_[j], this batch
+  std::vector<double> measure_;       // of inner_[j], this batch; -1: not a candidate
+  double floor_ = 0;                  // half the last batch's k-th measure (see batch)
   struct Candidate {
     double measure;
     std::uint32_t node;
