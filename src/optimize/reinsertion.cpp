@@ -158,24 +158,27 @@ class Optimizer {
   template <typename OutOfTime>
   double batch(float fraction, ThreadPool& pool, unsigned threads, OutOfTime&& out_of_time) {
     std::vector<Node>& nodes = tree_.nodes;
-    // Moves keep inner nodes inner: the list of them, made once, is all a batch ranks.
-    if (inner_.empty())
+    if (inner_.empty()) {
+      // Moves keep inner nodes inner: the list of them, made once, is all a batch ranks.
+      place_.assign(nodes.size(), none);
       for (std::size_t i = 0; i < nodes.size(); ++i)
-        if (!nodes[i].leaf()) inner_.push_back(static_cast<std::uint32_t>(i));
-    measure_.resize(inner_.size());
-    pool.parallel_for(inner_.size(), 4096, threads, [&](std::size_t begin, std::size_t end) {
-      for (std::size_t j = begin; j < end; ++j) {
-        const Node& n = nodes[inner_[j]];
-        if (n.parent == none) {
-          measure_[j] = -1;  // the root: not a candidate
-          continue;
+        if (!nodes[i].leaf()) {
+          place_[i] = static_cast<std::uint32_t>(inner_.size());
+          inner_.push_back(static_cast<std::uint32_t>(i));
         }
-        const double al = nodes[n.child[0]].area, ar = nodes[n.child[1]].area;
-        // A(N) * M_sum * M_min = A(N)^3 / (0.5 (A(L) + A(R)) * min(A(L), A(R))).
-        const double denom = 0.5 * (al + ar) * std::min(al, ar);
-        measure_[j] = n.area <= 0 ? 0.0 : denom > 0 ? n.area * n.area * n.area / denom : infinity;
-      }
-    });
+      measure_.resize(inner_.size());
+      touched_flag_.assign(nodes.size(), 0);
+      pool.parallel_for(inner_.size(), 4096, threads, [&](std::size_t begin, std::size_t end) {
+        for (std::size_t j = begin; j < end; ++j) measure_[j] = measure(inner_[j]);
+      });
+    } else {
+      // Only the nodes the last batch's moves touched can have another measure.
+      for (const std::uint32_t i : touched_)
+        if (place_[i] != none) measure_[place_[i]] = measure(i);
+    }
+    for (const std::uint32_t i : touched_) touched_flag_[i] = 0;
+    touched_.clear();
+    HITSCAN_ASSERT(measures_current());
     // Inner nodes but the root are the candidates; callers ensure there are some.
     const std::size_t movable = (nodes.size() - 1) / 2 - 1;
     const double wanted = std::isfinite(fraction) ? double(fraction) * double(movable + 1) : 0.0;
@@ -231,6 +234,30 @@ class Optimizer {
     std::uint32_t node;   // an inner node whose children are to be evaluated
     std::uint32_t depth;  // of those children
   };
+  // A(N) * M_sum * M_min = A(N)^3 / (0.5 (A(L) + A(R)) * min(A(L), A(R))) of inner node i;
+  // -1 for the root, which cannot move.
+  double measure(std::uint32_t i) const {
+    const Node& n = tree_.nodes[i];
+    if (n.parent == none) return -1;
+    const double al = tree_.nodes[n.child[0]].area, ar = tree_.nodes[n.child[1]].area;
+    const double denom = 0.5 * (al + ar) * std::min(al, ar);
+    return n.area <= 0 ? 0.0 : denom > 0 ? n.area * n.area * n.area / denom : infinity;
+  }
+  [[maybe_unused]] bool measures_current() const {
+    for (std::size_t j = 0; j < inner_.size(); ++j) {
+      const double m = measure(inner_[j]);
+      if (std::memcmp(&m, &measure_[j], sizeof m) != 0) return false;
+    }
+    return true;
+  }
+  // Records that node i's measure may have changed: its area, its children or whether it is
+  // the root. A node whose area changes touches its parent too (the walks of refit do).
+  void touch(std::uint32_t i) {
+    if (touched_flag_[i]) return;
+    touched_flag_[i] = 1;
+    touched_.push_back(i);
+  }
+
   void set_axis(std::uint32_t i) {
     Node& n = tree_.nodes[i];
     const Vec3f a = tree_.nodes[n.child[0]].box.centroid(), b = tree_.nodes[n.child[1]].box.centroid();
@@ -241,6 +268,7 @@ class Optimizer {
 
   // Box, area and height of inner node i from its children.
   void fit(std::uint32_t i) {
+    touch(i);
     Node& n = tree_.nodes[i];
     const Node &a = tree_.nodes[n.child[0]], &b = tree_.nodes[n.child[1]];
     n.box = merge(a.box, b.box);
@@ -260,6 +288,7 @@ class Optimizer {
       const Node &a = nodes[n.child[0]], &b = nodes[n.child[1]];
       const Aabb box = merge(a.box, b.box);
       const std::uint32_t height = 1 + std::max(a.height, b.height);
+      touch(i);  // its children changed, or a child's area did
       if (height == n.height && same_box(box, n.box)) break;
       n.box = box;
       const double area = n.box.precise_half_area();
@@ -271,7 +300,13 @@ class Optimizer {
     return delta;
   }
 
+  void set_root(std::uint32_t root, std::uint32_t old_root) {
+    touch(root), touch(old_root);
+    tree_.root = root;
+  }
+
   void replace_child(std::uint32_t parent, std::uint32_t old_child, std::uint32_t new_child) {
+    touch(parent);
     Node& p = tree_.nodes[parent];
     p.child[p.child[0] == old_child ? 0 : 1] = new_child;
     tree_.nodes[new_child].parent = parent;
@@ -342,7 +377,8 @@ class Optimizer {
     f.parent = q;
     nodes[y].parent = spare;
     nodes[x].parent = spare;
-    if (q == none) tree_.root = spare;
+    touch(spare);
+    if (q == none) set_root(spare, y);
     else replace_child(q, y, spare);
     set_axis(spare);
     f.box = merge(nodes[y].box, nodes[x].box);
@@ -366,7 +402,7 @@ class Optimizer {
     delta -= fn.area;
     if (g == none) {
       nodes[sibling].parent = none;
-      tree_.root = sibling;
+      set_root(sibling, f);
     } else {
       replace_child(g, f, sibling);
       set_axis(g);
@@ -413,7 +449,7 @@ class Optimizer {
     nodes[p].parent = g;
     nodes[p].axis = saved_p.axis;
     nodes[sibling].parent = p;
-    if (g == none) tree_.root = p;
+    if (g == none) set_root(p, sibling);
     else replace_child(g, sibling, p);
     // n and p hold the boxes of their trial places, which the tree above them never saw:
     // both are recomputed outright, the walk's early stop applies from g up.
@@ -429,6 +465,9 @@ class Optimizer {
   std::vector<std::uint32_t> inner_;  // the inner nodes, in index order
   std::vector<double> measure_;       // of inner_[j], this batch; -1: not a candidate
   double floor_ = 0;                  // half the last batch's k-th measure (see batch)
+  std::vector<std::uint32_t> place_;  // j with inner_[j] == i, none for leaves
+  std::vector<std::uint32_t> touched_;        // nodes whose measure may have changed
+  std::vector<std::uint8_t> touched_flag_;  // whether a node is in touched_
   struct Candidate {
     double measure;
     std::uint32_t node;
