@@ -319,25 +319,27 @@ class Optimizer {
   // The stack holds inner nodes whose two children are still to be evaluated (the children
   // inherit the same growth).
   std::uint32_t find_sibling(std::uint32_t x) {
+    const std::uint32_t y = search<true>(x);
+    // Nothing within the depth limit (the move is then undone): the best place at all.
+    return y != none ? y : search<false>(x);
+  }
+
+  template <bool WithinDepthLimit>
+  std::uint32_t search(std::uint32_t x) {
     const std::vector<Node>& nodes = tree_.nodes;
     const Aabb box = nodes[x].box;
     const double area = nodes[x].area;
     const std::uint32_t height = nodes[x].height;
     double best = infinity;
     std::uint32_t best_node = none;
-    double best_any = infinity;  // ignoring the depth limit: only when nothing fits it
-    std::uint32_t best_any_node = none;
     // Evaluates y, at `depth`, as x's sibling; returns the growth y's children inherit.
     const auto visit = [&](std::uint32_t y, double induced, std::uint32_t depth) {
       const Node& n = nodes[y];
       const double total = induced + merged_half_area(n.box, box);
-      if (total < best && depth + std::max(height, n.height) <= depth_limit_) {
+      if (total < best &&
+          (!WithinDepthLimit || depth + std::max(height, n.height) <= depth_limit_)) {
         best = total;
         best_node = y;
-      }
-      if (total < best_any) {
-        best_any = total;
-        best_any_node = y;
       }
       return total - n.area;
     };
@@ -361,7 +363,7 @@ class Optimizer {
       if (!nodes[second.node].leaf() && second.induced + area < best) stack_.push_back(second);
       if (!nodes[first.node].leaf() && first.induced + area < best) stack_.push_back(first);
     }
-    return best_node != none ? best_node : best_any_node;
+    return best_node;
   }
 
   // Makes the detached subtree x the sibling of its best position, with `spare` (a detached
@@ -496,8 +498,10 @@ Bvh2 optimize_reinsertion(const Bvh2& bvh, const ReinsertionConfig& config, Thre
   }
 
   // An input already past the limit (no builder here makes one) must not get deeper still.
-  const std::size_t limit = std::max(bvh2_max_depth, bvh.depth());
-  Optimizer opt(from_bvh2(bvh), config.costs, limit);
+  // (The working form's root height is the input's depth.)
+  Tree tree = from_bvh2(bvh);
+  const std::size_t limit = std::max<std::size_t>(bvh2_max_depth, tree.nodes[tree.root].height);
+  Optimizer opt(std::move(tree), config.costs, limit);
   const double before = opt.sah();
   // Asked between batches and every 64 moves: also where an interrupt stops the work.
   // Progress is a share of the iteration limit; without one the end is not known in advance.
