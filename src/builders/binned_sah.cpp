@@ -135,6 +135,7 @@ class BinnedSahBuilder {
                                const Aabb& centroids) {
     const auto n = static_cast<std::uint32_t>(end - begin);
     std::vector<std::uint32_t>& order = sweep_order();
+    if (n == 2) return find_pair_split(begin, box, centroids, order);
     thread_local std::vector<Box4> boxes;
     thread_local std::vector<Float4> keys;
     thread_local std::vector<float> right_area;
@@ -169,6 +170,26 @@ class BinnedSahBuilder {
     }
     if (best.axis >= 0) best.cost = config_.costs.split(box.half_area(), best.cost);
     return best;
+  }
+
+  // find_sweep_split's answer for two refs (a third of the nodes of typical scenes) without
+  // its general loops: every axis gives the same split, so the first with a spread wins.
+  ObjectSplit find_pair_split(std::size_t begin, const Aabb& box, const Aabb& centroids,
+                              std::vector<std::uint32_t>& order) const {
+    int axis = 0;
+    while (axis < 3 && !(centroids.hi[axis] > centroids.lo[axis])) ++axis;
+    if (axis == 3) return {};
+    const PrimRef &a = refs_[begin], &b = refs_[begin + 1];
+    const Box4 box_a{ref_lo(a), ref_hi(a)}, box_b{ref_lo(b), ref_hi(b)};
+    const bool swap = a.centroid[axis] > b.centroid[axis];  // the insertion sort's test
+    const float weight =
+        SahCosts::split_weight(filled_half_area(swap ? box_b : box_a), 1,
+                               filled_half_area(swap ? box_a : box_b), 1);
+    if (!(weight < std::numeric_limits<float>::infinity())) return {};
+    order.resize(6);
+    order[2 * std::size_t(axis)] = swap ? 1 : 0;
+    order[2 * std::size_t(axis) + 1] = swap ? 0 : 1;
+    return {axis, 1, config_.costs.split(box.half_area(), weight)};
   }
 
   // Puts the refs of a sweep split in the order of its axis; the first split.plane go left.
