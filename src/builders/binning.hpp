@@ -173,8 +173,10 @@ inline ObjectSplit best_object_split(const Bin* bins, std::uint32_t k, const Aab
     // split, so the sweeps step over used bins only (small nodes have few), and the plane
     // chosen is the first of its run, as a sweep over every bin would choose.
     std::uint32_t m = 0;
-    for (std::uint32_t p = 0; p < k; ++p)
-      if (b[p].count) used[m++] = p;
+    for (std::uint32_t p = 0; p < k; ++p) {  // branch-free: small nodes leave bins empty at random
+      used[m] = p;
+      m += b[p].count != 0;
+    }
     if (m < 2) continue;
     // Suffix sweep: the right side of the split before used bin j is used bins [j, m).
     Box4 acc;
