@@ -128,8 +128,8 @@ class BinnedSahBuilder {
     return best;
   }
 
-  // The exact SAH split of a small node: its refs sorted by centroid on each axis (stable
-  // insertion sort, ties in their current order), every split between neighbours evaluated.
+  // The exact SAH split of a small node: its refs sorted by centroid on each axis (stable,
+  // ties in their current order), every split between neighbours evaluated.
   // The plane of the result is the number of refs on the left in that axis' order.
   ObjectSplit find_sweep_split(std::size_t begin, std::size_t end, const Aabb& box,
                                const Aabb& centroids) {
@@ -150,11 +150,15 @@ class BinnedSahBuilder {
     for (int axis = 0; axis < 3; ++axis) {
       if (!(centroids.hi[axis] > centroids.lo[axis])) continue;
       std::uint32_t* o = order.data() + std::size_t(axis) * n;
+      // Each ref straight to its place, the number of refs before it in a stable sort
+      // (smaller, or equal and earlier): no branch on the keys, which an insertion sort
+      // mispredicts at every step. The centroids are finite, so the places are distinct.
       for (std::uint32_t i = 0; i < n; ++i) {
         const float c = keys[i][axis];
-        std::uint32_t j = i;
-        for (; j > 0 && keys[o[j - 1]][axis] > c; --j) o[j] = o[j - 1];
-        o[j] = i;
+        std::uint32_t place = 0;
+        for (std::uint32_t j = 0; j < n; ++j)
+          place += std::uint32_t(keys[j][axis] < c) | (std::uint32_t(keys[j][axis] == c) & std::uint32_t(j < i));
+        o[place] = i;
       }
       Box4 acc = boxes[o[n - 1]];
       for (std::uint32_t j = n - 1; j >= 1; --j) {
