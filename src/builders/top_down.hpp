@@ -4,6 +4,7 @@
 #pragma once
 
 #include <atomic>
+#include <bit>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -23,9 +24,9 @@ struct BuildNode {
 /// Depth of the tree a median split builds over n primitives (leaves of one): the most a
 /// subtree can add once a builder falls back to median splits to stay within bvh2_max_depth.
 inline std::size_t median_depth(std::size_t n) {
-  std::size_t d = 1;
-  while ((std::size_t(1) << (d - 1)) < n) ++d;
-  return d;
+  // The least d with 2^(d - 1) >= n, without a loop (asked at every node: its exit branch
+  // was among a build's most mispredicted).
+  return n <= 1 ? 1 : 1 + std::size_t(std::bit_width(n - 1));
 }
 
 class NodeArena {
