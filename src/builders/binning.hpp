@@ -8,6 +8,9 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#endif
 #include <limits>
 #include <span>
 #include <utility>
@@ -132,6 +135,55 @@ HITSCAN_INLINE void bin_ref(const PrimRef& r, const BinMapping3& map, Bin* bins)
 /// Refs from which bin_refs alternates between two sets of bins.
 inline constexpr std::size_t two_bin_sets_from = 256;
 
+/// bin_refs' loop for CPUs without AVX2 (and the reference for the AVX2 one).
+inline void bin_refs_sse(std::span<const PrimRef> refs, std::size_t begin, std::size_t end,
+                         const BinMapping3& map, Bin* bins, Bin* second) {
+  std::size_t i = begin;
+  if (second)
+    for (; i + 1 < end; i += 2) {
+      bin_ref(refs[i], map, bins);
+      bin_ref(refs[i + 1], map, second);
+    }
+  for (; i < end; ++i) bin_ref(refs[i], map, bins);
+}
+
+#if defined(__x86_64__) || defined(__i386__)
+// The AVX2 loop's steps: functions of their own, since a lambda would not inherit the target.
+#define HITSCAN_AVX2 __attribute__((target("avx2"), always_inline)) inline
+HITSCAN_AVX2 void negate_hi(Bin* set, std::size_t count) {
+  for (std::size_t b = 0; set && b < count; ++b) set[b].box.hi = -set[b].box.hi;
+}
+HITSCAN_AVX2 void add_to_bin_avx2(Bin* set, std::uint32_t offset, __m256 corners) {
+  float* b = reinterpret_cast<float*>(reinterpret_cast<char*>(set) + offset);
+  _mm256_storeu_ps(b, _mm256_min_ps(_mm256_loadu_ps(b), corners));
+  ++reinterpret_cast<Bin*>(b)->count;
+}
+HITSCAN_AVX2 void bin_ref_avx2(const PrimRef& r, const BinMapping3& map, Bin* set) {
+  const Float4 lo = ref_lo(r), hi = -ref_hi(r);
+  const __m256 corners = _mm256_set_m128(__m128(hi), __m128(lo));
+  const Int4 o = map.offsets(ref_centroid(r));
+  add_to_bin_avx2(set, std::uint32_t(o[0]), corners);
+  add_to_bin_avx2(set, std::uint32_t(o[1]), corners);
+  add_to_bin_avx2(set, std::uint32_t(o[2]), corners);
+}
+/// The same loop with each bin's corners as one 8-lane vector, [lo, -hi] while binning: one
+/// min updates both, as max(h, x) = -min(-h, -x) exactly (the same result, signed zeros
+/// too). The bins' hi corners are negated on the way in and back on the way out.
+__attribute__((target("avx2"))) inline void bin_refs_avx2(std::span<const PrimRef> refs,
+                                                          std::size_t begin, std::size_t end,
+                                                          const BinMapping3& map, Bin* bins,
+                                                          Bin* second, std::size_t count) {
+  static_assert(offsetof(Bin, box) == 0 && sizeof(Box4) == 32);
+  negate_hi(bins, count), negate_hi(second, count);
+  std::size_t i = begin;
+  if (second)
+    for (; i + 1 < end; i += 2) bin_ref_avx2(refs[i], map, bins), bin_ref_avx2(refs[i + 1], map, second);
+  for (; i < end; ++i) bin_ref_avx2(refs[i], map, bins);
+  negate_hi(bins, count), negate_hi(second, count);
+}
+#undef HITSCAN_AVX2
+#endif
+
 /// Adds refs [begin, end) to the 3 * k bins (axis-major). Neighbouring refs often fall in the
 /// same bins (a partitioned range is spatially sorted), and each update of a bin waits for
 /// the previous one's store; so large ranges alternate between two sets of bins, merged at
@@ -139,22 +191,25 @@ inline constexpr std::size_t two_bin_sets_from = 256;
 inline void bin_refs(std::span<const PrimRef> refs, std::size_t begin, std::size_t end,
                      const Aabb& centroids, std::uint32_t k, Bin* bins) {
   const BinMapping3 map(centroids, k);
-  if (end - begin < two_bin_sets_from) {
-    for (std::size_t i = begin; i < end; ++i) bin_ref(refs[i], map, bins);
-    return;
+  const std::size_t count = 3 * std::size_t(k);
+  thread_local std::vector<Bin> second_set;
+  Bin* second = nullptr;
+  if (end - begin >= two_bin_sets_from) {
+    second_set.assign(count, Bin{});
+    second = second_set.data();
   }
-  thread_local std::vector<Bin> second;
-  second.assign(3 * std::size_t(k), Bin{});
-  std::size_t i = begin;
-  for (; i + 1 < end; i += 2) {
-    bin_ref(refs[i], map, bins);
-    bin_ref(refs[i + 1], map, second.data());
-  }
-  if (i < end) bin_ref(refs[i], map, bins);
-  for (std::size_t b = 0; b < 3 * std::size_t(k); ++b) {
-    bins[b].box.extend(second[b].box);
-    bins[b].count += second[b].count;
-  }
+#if defined(__x86_64__) || defined(__i386__)
+  static const bool avx2 = __builtin_cpu_supports("avx2");
+  if (avx2) bin_refs_avx2(refs, begin, end, map, bins, second, count);
+  else bin_refs_sse(refs, begin, end, map, bins, second);
+#else
+  bin_refs_sse(refs, begin, end, map, bins, second);
+#endif
+  if (second)
+    for (std::size_t b = 0; b < count; ++b) {
+      bins[b].box.extend(second[b].box);
+      bins[b].count += second[b].count;
+    }
 }
 
 /// The split of least SAH weight over filled bins (cost left as a weight: see SahCosts).

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "builders/binned_sah.hpp"
+#include "builders/binning.hpp"
 #include "builders/median.hpp"
 #include "builders/prim_ref.hpp"
 #include "builders/sweep_sah.hpp"
@@ -413,6 +414,48 @@ TEST(SahBuilders, BinnedWithABinPerCentroidEqualsSweep) {
     const Bvh2 coarse = build_binned_tree(boxes, {1, 4, 4, 1});
     EXPECT_EQ(coarse.validate(n, boxes), "");
   }
+}
+
+// The AVX2 binning pass (each bin's corners as one [lo, -hi] vector) fills the bins bitwise as
+// the 4-wide one does, with and without the second set of bins, signed zeros and refs that
+// share boxes included. Without AVX2 the build never takes it.
+TEST(SahBuilders, Avx2BinningEqualsTheSseLoop) {
+#if defined(__x86_64__) || defined(__i386__)
+  if (!__builtin_cpu_supports("avx2")) GTEST_SKIP() << "no AVX2 on this CPU";
+  const Mesh mesh = random_soup(700, 17).mesh();
+  std::vector<PrimRef> refs = make_prim_refs(mesh);
+  // Boxes at +-0 and repeated boxes: min and max must settle ties as minps/maxps do.
+  for (std::size_t i = 0; i < 40; ++i) {
+    refs[i].box = {{-0.0f, 0.0f, -0.0f}, {0.0f, -0.0f, 0.5f}};
+    refs[i].centroid = refs[i].box.centroid();
+    refs[i + 40] = refs[i % 7 + 100];
+  }
+  Aabb box, centroids;
+  ref_bounds(refs, 0, refs.size(), box, centroids);
+  for (std::uint32_t k : {2u, 16u, 33u}) {
+    for (const std::size_t n : {std::size_t(7), refs.size()}) {
+      SCOPED_TRACE("k " + std::to_string(k) + " refs " + std::to_string(n));
+      const BinMapping3 map(centroids, k);
+      for (const bool two_sets : {false, true}) {
+        std::vector<Bin> a(3 * k), b(3 * k), a2(3 * k), b2(3 * k);
+        bin_refs_sse(refs, 0, n, map, a.data(), two_sets ? a2.data() : nullptr);
+        bin_refs_avx2(refs, 0, n, map, b.data(), two_sets ? b2.data() : nullptr, 3 * k);
+        for (std::size_t i = 0; i < 3 * k; ++i)
+          for (const auto& [x, y] : {std::pair{&a[i], &b[i]}, {&a2[i], &b2[i]}}) {
+            EXPECT_EQ(x->count, y->count) << "bin " << i;
+            for (int lane = 0; lane < 3; ++lane) {
+              EXPECT_EQ(std::signbit(x->box.lo[lane]), std::signbit(y->box.lo[lane]));
+              EXPECT_EQ(std::signbit(x->box.hi[lane]), std::signbit(y->box.hi[lane]));
+              EXPECT_EQ(x->box.lo[lane], y->box.lo[lane]) << "bin " << i << " lane " << lane;
+              EXPECT_EQ(x->box.hi[lane], y->box.hi[lane]) << "bin " << i << " lane " << lane;
+            }
+          }
+      }
+    }
+  }
+#else
+  GTEST_SKIP() << "x86 only";
+#endif
 }
 
 // Nodes of up to sweep_threshold primitives take the exact sweep: with a threshold covering
