@@ -48,7 +48,6 @@ def test_better_trees_match_naive(slivers, kwargs):
 
 def test_spatial_splits_add_references_within_the_budget(slivers):
     binned = hitscan.build(slivers, structure="bvh2.binned").stats()
-    no_room = None
     for budget in (1.0, 1.2, 2.0):
         st = hitscan.build(slivers, structure="bvh2.sbvh", spatial_alpha=0.0,
                            reference_budget=budget).stats()
@@ -58,14 +57,10 @@ def test_spatial_splits_add_references_within_the_budget(slivers):
             # C++ test_spatial_split compares it with sweep_threshold = 0: the same tree)
             assert st["references_per_triangle"] == 1.0
             assert abs(st["sah_cost"] - binned["sah_cost"]) <= 0.01 * binned["sah_cost"]
-            no_room = st
         else:
-            # Against the same builder without room for the splits: bvh2.binned's exact small
-            # sweeps are worth as much as a few split references here (65.623 against 65.626
-            # at a budget of 1.2, 65.685 with no room).
             assert st["references_per_triangle"] > 1.0
-            assert st["sah_cost"] < no_room["sah_cost"]
-            assert st["epo"] < no_room["epo"]
+            assert st["sah_cost"] < binned["sah_cost"]
+            assert st["epo"] < binned["epo"]
     assert binned["references_per_triangle"] == 1.0
 
 
