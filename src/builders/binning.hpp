@@ -256,33 +256,31 @@ inline ObjectSplit best_object_split(const Bin* bins, std::uint32_t k, const Aab
   return best;
 }
 
-/// Partition of refs [begin, end) by `is_left`, with each side's bounds. Returns the first
-/// right index.
+/// Hoare partition of refs [begin, end) by `is_left` that accumulates each side's bounds as
+/// its elements settle, so the children need no second pass. Returns the first right index.
 template <typename IsLeft>
 std::size_t partition_refs(std::span<PrimRef> refs, std::size_t begin, std::size_t end,
                            IsLeft is_left, Aabb& left_box_out, Aabb& left_centroids_out,
                            Aabb& right_box_out, Aabb& right_centroids_out) {
   Box4 left_box, left_centroids, right_box, right_centroids;
-  // Lomuto's scheme without a branch on the side: every ref is swapped to the end of the
-  // left part, which advances only past left refs (a right ref then trades places with
-  // itself or with another right one). Hoare's scheme moves fewer refs but branches on each
-  // side test, mispredicted wherever the sides interleave. The bounds take a second pass:
-  // accumulating them with selects in the same loop cost far more.
-  std::size_t l = begin;
-  for (std::size_t i = begin; i < end; ++i) {
-    const PrimRef r = refs[i];
-    const bool left = is_left(r);
-    refs[i] = refs[l];
-    refs[l] = r;
-    l += left;
+  std::size_t i = begin, j = end;
+  for (;;) {
+    while (i < j && is_left(refs[i])) {
+      extend(left_box, refs[i]);
+      extend_centroid(left_centroids, refs[i]);
+      ++i;
+    }
+    while (i < j && !is_left(refs[j - 1])) {
+      --j;
+      extend(right_box, refs[j]);
+      extend_centroid(right_centroids, refs[j]);
+    }
+    if (i >= j) break;
+    std::swap(refs[i], refs[j - 1]);
   }
-  for (std::size_t i = begin; i < l; ++i)
-    extend(left_box, refs[i]), extend_centroid(left_centroids, refs[i]);
-  for (std::size_t i = l; i < end; ++i)
-    extend(right_box, refs[i]), extend_centroid(right_centroids, refs[i]);
   left_box_out = left_box.aabb(), left_centroids_out = left_centroids.aabb();
   right_box_out = right_box.aabb(), right_centroids_out = right_centroids.aabb();
-  return l;
+  return i;
 }
 
 /// Partitions refs [begin, end) by an object split found over `centroids` with k bins.
